@@ -1,0 +1,360 @@
+"""Fixed-step RK4 for hybrid systems, with events located inside the step (SPEC §1).
+
+One integrator serves every continuous system. Per step of size ``h``:
+
+1. a classical RK4 step ``x0 -> x1`` in the current mode (``k1 = f(x0)`` is carried over from
+   the previous step, so a step costs four vector-field evaluations);
+2. every guard ``g`` is modelled on the step by the cubic Hermite polynomial through
+   ``g(x0), dg/dt(x0), g(x1), dg/dt(x1)`` (``dg/dt = ∇g·f`` by ``jax.jvp``). Its first
+   downward zero in ``[0, h]`` is the event candidate. Because the cubic also sees a dip
+   *between* two positive end values, an event whose guard goes negative and back inside one
+   step (the compass walker's short heel-strike dips near the basin edge, SPEC §2.3) is not
+   missed, unlike a sign test on the end values;
+3. the crossing is located: the step is re-integrated from ``x0`` to the cubic's root with
+   one RK4 step of that size, and one Newton correction on the guard along the flow removes
+   the interpolation error. The event time error then shrinks like the RK4 local error
+   (O(h^5)) rather than like ``h`` (tested in ``tests/test_hybrid.py``);
+4. the reset is applied at the event; a non-terminal event (a bounce) continues the remaining
+   part of the step in the new mode, looking for further events, at most ``max_events``
+   times per step. Exceeding that bound (a Zeno accumulation) stops the trajectory with
+   status ``ZENO`` instead of hanging.
+
+Events a system declares always terminal (``terminal_events``, e.g. a heel strike that ends
+a learning episode) are not located inside the vmapped substep loop: the trajectory is frozen
+at the start of the step with the cubic's root stored, and the accurate location runs once
+at the end of the decision. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both
+branches for every episode, so this keeps the rare work from being paid by all at every step.
+
+All functions are pure and work under ``jit`` and ``vmap``. Times are in the system's time
+unit (normalized time τ for the compass walker).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.systems.base import RUNNING, ZENO
+
+_PENDING = -1  # internal: a terminal event found but not yet located (end of decision)
+
+LOCATE_METHODS = ("rk4", "off")
+
+
+@pytree_dataclass
+class SimState:
+    """State of one trajectory.
+
+    x: (n,) continuous state; mode: () int32 discrete mode; status: () int32 (RUNNING, GOAL,
+    FAIL, ZENO); t: () time since the start; events: () int32 number of events applied.
+    """
+
+    x: jax.Array
+    mode: jax.Array
+    status: jax.Array
+    t: jax.Array
+    events: jax.Array
+
+
+def initial_state(x, mode=0) -> SimState:
+    """A running ``SimState`` at time 0 from a state vector ``x`` (shape ``(n,)``)."""
+    x = jnp.asarray(x)
+    if not jnp.issubdtype(x.dtype, jnp.floating):
+        x = x.astype(jnp.float32)
+    if not isinstance(x, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(x))):
+        raise ValueError(f"initial state x must be finite, got {x}")
+    return SimState(
+        x=x,
+        mode=jnp.asarray(mode, jnp.int32),
+        status=jnp.asarray(RUNNING, jnp.int32),
+        t=jnp.zeros((), x.dtype),
+        events=jnp.zeros((), jnp.int32),
+    )
+
+
+@pytree_dataclass
+class IntegratorSettings:
+    """How to integrate: ``locate`` is 'rk4' (in-step location) or 'off' (events applied at
+    the end of the step in which they are detected, for contrast only); ``max_events`` bounds
+    the events per step (Zeno guard)."""
+
+    locate: str = static_field("rk4")
+    max_events: int = static_field(8)
+
+    def __post_init__(self):
+        if self.locate not in LOCATE_METHODS:
+            raise ValueError(f"locate must be one of {LOCATE_METHODS}, got {self.locate!r}")
+        if not isinstance(self.max_events, int) or self.max_events < 1:
+            raise ValueError(f"max_events must be a positive integer, got {self.max_events!r}")
+
+
+def rk4_step(f: Callable, x, h, k1=None):
+    """One classical RK4 step of size ``h`` for ``x' = f(x)``; ``k1 = f(x)`` may be given."""
+    k1 = f(x) if k1 is None else k1
+    k2 = f(x + (0.5 * h) * k1)
+    k3 = f(x + (0.5 * h) * k2)
+    k4 = f(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def _hermite_coefficients(g0, d0, g1, d1, h):
+    """Coefficients (c0..c3) of p(s) = Σ c_k s^k on s in [0, 1] (s = t/h)."""
+    hd0, hd1 = h * d0, h * d1
+    c2 = -3.0 * g0 - 2.0 * hd0 + 3.0 * g1 - hd1
+    c3 = 2.0 * g0 + hd0 - 2.0 * g1 + hd1
+    return g0, hd0, c2, c3
+
+
+def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
+    """First s in (0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
+
+    Arguments are guard values and time derivatives at both ends of a step of size ``h``
+    (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
+    The cubic is split at its critical points into monotone pieces; the first piece that
+    starts positive and ends non-positive holds the root, found by Newton steps kept inside
+    the bracket (bisection when Newton leaves it).
+    """
+    c0, c1, c2, c3 = _hermite_coefficients(g0, d0, g1, d1, h)
+
+    def p(s):
+        return ((c3 * s + c2) * s + c1) * s + c0
+
+    def dp(s):
+        return (3.0 * c3 * s + 2.0 * c2) * s + c1
+
+    # Critical points: 3 c3 s^2 + 2 c2 s + c1 = 0 (numerically stable quadratic formula).
+    a, b, c = 3.0 * c3, 2.0 * c2, c1
+    disc = b * b - 4.0 * a * c
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    q = -0.5 * (b + jnp.where(b >= 0, sq, -sq))
+    safe_q = jnp.where(q == 0, 1.0, q)
+    safe_a = jnp.where(a == 0, 1.0, a)
+    r1 = jnp.where(a != 0, q / safe_a, jnp.where(b != 0, -c / jnp.where(b == 0, 1.0, b), 2.0))
+    r2 = jnp.where((a != 0) & (q != 0), c / safe_q, 2.0)
+    real = disc >= 0
+    r1 = jnp.where(real, r1, 2.0)
+    r2 = jnp.where(real, r2, 2.0)
+    lo_c = jnp.clip(jnp.minimum(r1, r2), 0.0, 1.0)
+    hi_c = jnp.clip(jnp.maximum(r1, r2), 0.0, 1.0)
+    zero = jnp.zeros_like(lo_c)
+    one = jnp.ones_like(lo_c)
+    breaks = (zero, lo_c, hi_c, one)
+    values = tuple(p(s) for s in breaks)
+
+    found = jnp.zeros(jnp.shape(lo_c), bool)
+    lo, hi = zero, one
+    for i in (2, 1, 0):  # the earliest qualifying piece wins: iterate from the last
+        piece = (values[i] > 0) & (values[i + 1] <= 0)
+        found = found | piece
+        lo = jnp.where(piece, breaks[i], lo)
+        hi = jnp.where(piece, breaks[i + 1], hi)
+
+    plo, phi = p(lo), p(hi)
+    denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
+    s = jnp.clip(lo + (hi - lo) * plo / denom, lo, hi)
+    for _ in range(iterations):
+        ps = p(s)
+        lo = jnp.where(ps > 0, s, lo)
+        hi = jnp.where(ps > 0, hi, s)
+        slope = dp(s)
+        newton = s - ps / jnp.where(slope == 0, 1.0, slope)
+        inside = (newton > lo) & (newton < hi) & (slope != 0)
+        s = jnp.where(inside, newton, 0.5 * (lo + hi))
+    return found, s
+
+
+def _hermite_state(x0, f0, x1, f1, h, s):
+    """Cubic Hermite interpolation of the state at fraction ``s`` of a step (s shape (k,))."""
+    s = s[:, None]
+    s2, s3 = s * s, s * s * s
+    h00 = 2 * s3 - 3 * s2 + 1
+    h10 = s3 - 2 * s2 + s
+    h01 = -2 * s3 + 3 * s2
+    h11 = s3 - s2
+    return h00 * x0 + h10 * (h * f0) + h01 * x1 + h11 * (h * f1)
+
+
+def _detect(system, mode, x0, f0, x1, f1, h):
+    """First enabled event on a step: (found, event index, fraction s of the step)."""
+
+    def guards(x):
+        return system.guards(x, mode)
+
+    g0, d0 = jax.jvp(guards, (x0,), (f0,))
+    g1, d1 = jax.jvp(guards, (x1,), (f1,))
+    found, s = first_downward_root(g0, d0, g1, d1, h)
+    xs = _hermite_state(x0, f0, x1, f1, h, s)
+    k = g0.shape[0]
+    enabled = jnp.stack([system.guard_enabled(xs[i], mode)[i] for i in range(k)])
+    ok = found & enabled
+    s_key = jnp.where(ok, s, jnp.inf)
+    event = jnp.argmin(s_key).astype(jnp.int32)
+    return jnp.any(ok), event, s[event]
+
+
+def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettings):
+    """State and time at an event found at ``tau`` after ``x0``: RK4 re-integration of the
+    partial step, then one Newton correction of the guard along the flow. Returns (xe, tau)."""
+
+    def f(x):
+        return system.vector_field(x, u, mode)
+
+    if settings.locate == "off":
+        return x0, tau
+    xe = rk4_step(f, x0, tau, k1=f0)
+    fe = f(xe)
+    ge, de = jax.jvp(lambda x: system.guards(x, mode)[event], (xe,), (fe,))
+    dt = -ge / jnp.where(de == 0, 1.0, de)
+    dt = jnp.where(jnp.isfinite(dt), dt, 0.0)
+    return xe + dt * fe, tau + dt
+
+
+def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, inline: bool):
+    """Integrate the remaining ``r`` of a step from ``state``: one RK4 step, event detection,
+    and either a deferred terminal event or (``inline``) an applied non-terminal one.
+
+    Returns (state, f at the new state, time still to integrate in this step, pending event
+    index or -1, pending tau)."""
+    mode = state.mode
+
+    def f(x):
+        return system.vector_field(x, u, mode)
+
+    x1 = rk4_step(f, state.x, r, k1=f0)
+    f1 = f(x1)
+    has_event, event, s = _detect(system, mode, state.x, f0, x1, f1, r)
+    tau = s * r
+    if settings.locate == "off":  # contrast: act as if the event happened at the step's end
+        tau = r
+    terminal_kind = jnp.asarray(system.terminal_events)[event]
+
+    # No event: accept the step and test the terminal sets at its end.
+    end_status = system.terminal(x1, mode)
+    no_event = SimState(x1, mode, end_status, state.t + r, state.events)
+    out_state, out_f, remaining = no_event, f1, jnp.zeros_like(r)
+    pend_event = jnp.asarray(-1, jnp.int32)
+    pend_tau = jnp.zeros_like(r)
+
+    if any(system.terminal_events):
+        # Deferred terminal event: freeze at the start of the step, locate at decision end.
+        defer = has_event & terminal_kind
+        frozen = SimState(state.x, mode, jnp.asarray(_PENDING, jnp.int32), state.t, state.events)
+        out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
+        out_f = jnp.where(defer, f0, out_f)
+        pend_event = jnp.where(defer, event, pend_event)
+        pend_tau = jnp.where(defer, tau, pend_tau)
+    if inline:
+        apply = has_event & ~terminal_kind
+        xe, tau_e = locate_event(system, mode, u, state.x, f0, event, tau, settings)
+        if settings.locate == "off":
+            xe = x1
+        x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
+        mode_plus = jnp.asarray(mode_plus, jnp.int32)
+        f_plus = system.vector_field(x_plus, u, mode_plus)
+        jumped = SimState(x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
+                          state.t + tau_e, state.events + 1)
+        out_state = jax.tree.map(lambda a, b: jnp.where(apply, a, b), jumped, out_state)
+        out_f = jnp.where(apply, f_plus, out_f)
+        remaining = jnp.where(apply, jnp.maximum(r - tau_e, 0.0), remaining)
+    return out_state, out_f, remaining, pend_event, pend_tau
+
+
+def hybrid_step(system, state: SimState, f0, u, h, settings: IntegratorSettings):
+    """One fixed step of size ``h`` with events located inside it.
+
+    Returns (state, f at the new state, pending event index or -1, pending tau). A state whose
+    status is not RUNNING is returned unchanged."""
+    inline = not all(system.terminal_events)
+    alive = state.status == RUNNING
+    if not inline:
+        new, f_new, _, pend_event, pend_tau = _segment(system, state, f0, u, h, settings, False)
+    else:
+        def cond(c):
+            st, _, rem, pe, _, n = c
+            return (rem > 0) & (st.status == RUNNING) & (n <= settings.max_events)
+
+        def body(c):
+            st, fx, rem, _, _, n = c
+            st, fx, rem, pe, pt = _segment(system, st, fx, u, rem, settings, True)
+            return st, fx, rem, pe, pt, n + 1
+
+        init = (state, f0, jnp.asarray(h, state.t.dtype), jnp.asarray(-1, jnp.int32),
+                jnp.zeros((), state.t.dtype), jnp.asarray(0, jnp.int32))
+        new, f_new, rem, pend_event, pend_tau, n = jax.lax.while_loop(cond, body, init)
+        zeno = (rem > 0) & (new.status == RUNNING) & (n > settings.max_events)
+        new = SimState(new.x, new.mode, jnp.where(zeno, ZENO, new.status), new.t, new.events)
+    keep = lambda a, b: jnp.where(alive, a, b)  # noqa: E731
+    new = jax.tree.map(keep, new, state)
+    return new, keep(f_new, f0), keep(pend_event, -1), keep(pend_tau, 0.0)
+
+
+def _finalize(system, state: SimState, u, pend_event, pend_tau, settings):
+    """Locate and apply a deferred terminal event (once per call of ``integrate``)."""
+    if not any(system.terminal_events):
+        return state
+    pending = state.status == _PENDING
+    event = jnp.maximum(pend_event, 0)
+    f0 = system.vector_field(state.x, u, state.mode)
+    if settings.locate == "off":
+        f = lambda x: system.vector_field(x, u, state.mode)  # noqa: E731
+        xe, tau = rk4_step(f, state.x, pend_tau, k1=f0), pend_tau
+    else:
+        xe, tau = locate_event(system, state.mode, u, state.x, f0, event, pend_tau, settings)
+    x_plus, mode_plus, status_plus = system.reset(xe, state.mode, event)
+    done = SimState(x_plus, jnp.asarray(mode_plus, jnp.int32),
+                    jnp.asarray(status_plus, jnp.int32), state.t + tau, state.events + 1)
+    return jax.tree.map(lambda a, b: jnp.where(pending, a, b), done, state)
+
+
+def integrate(system, state: SimState, u, duration, steps: int,
+              settings: IntegratorSettings | None = None) -> SimState:
+    """Integrate ``state`` for ``duration`` with ``steps`` fixed RK4 steps under control ``u``.
+
+    Stops early (state frozen) when a terminal set or terminal event is reached. Works under
+    ``jit``/``vmap``; ``steps`` is static. Example::
+
+        ball = BouncingBall(restitution=0.9)
+        s = integrate(ball, initial_state([1.0, 0.0]), 0.0, 2.0, 200)
+    """
+    settings = settings or IntegratorSettings()
+    u = jnp.asarray(u, state.x.dtype)
+    h = jnp.asarray(duration, state.x.dtype) / steps
+    f0 = system.vector_field(state.x, u, state.mode)
+
+    def body(_, c):
+        st, fx, pe, pt = c
+        st2, fx2, pe2, pt2 = hybrid_step(system, st, fx, u, h, settings)
+        fresh = st.status == RUNNING
+        return st2, fx2, jnp.where(fresh, pe2, pe), jnp.where(fresh, pt2, pt)
+
+    init = (state, f0, jnp.asarray(-1, jnp.int32), jnp.zeros((), state.x.dtype))
+    st, _, pe, pt = jax.lax.fori_loop(0, steps, body, init)
+    return _finalize(system, st, u, pe, pt, settings)
+
+
+def integrate_until_stop(system, state: SimState, u, h, max_steps: int,
+                         settings: IntegratorSettings | None = None) -> SimState:
+    """Step with size ``h`` until the status leaves RUNNING or ``max_steps`` steps were taken
+    (then the state is returned RUNNING at time ``max_steps * h``). For references and gait
+    analysis; forward-mode differentiable (``jax.jacfwd``)."""
+    settings = settings or IntegratorSettings()
+    u = jnp.asarray(u, state.x.dtype)
+    h = jnp.asarray(h, state.x.dtype)
+
+    def cond(c):
+        st, _, _, _, n = c
+        return (st.status == RUNNING) & (n < max_steps)
+
+    def body(c):
+        st, fx, _, _, n = c
+        st, fx, pe, pt = hybrid_step(system, st, fx, u, h, settings)
+        return st, fx, pe, pt, n + 1
+
+    f0 = system.vector_field(state.x, u, state.mode)
+    init = (state, f0, jnp.asarray(-1, jnp.int32), jnp.zeros((), state.x.dtype),
+            jnp.asarray(0, jnp.int32))
+    st, _, pe, pt, _ = jax.lax.while_loop(cond, body, init)
+    return _finalize(system, st, u, pe, pt, settings)

@@ -1,0 +1,100 @@
+"""What a system is: status codes, the hybrid-system interface, parameter validation.
+
+A continuous hybrid system (SPEC §1, thesis §2.1) is a frozen pytree dataclass with
+
+- ``vector_field(x, u, mode) -> dx``: the flow of the current mode, ``x`` of shape ``(n,)``;
+- ``guards(x, mode) -> g`` of shape ``(k,)``: event ``i`` happens when ``g[i]`` crosses from
+  positive to non-positive (a *downward* crossing; an upward crossing is never an event);
+- ``guard_enabled(x, mode) -> (k,) bool``: extra conditions at the crossing (e.g. heel strike
+  needs the swing foot in front); a disabled crossing is ignored;
+- ``reset(x, mode, event) -> (x, mode, status)``: the jump; ``status`` is ``RUNNING`` to go
+  on, or a terminal code;
+- ``terminal(x, mode) -> status``: terminal sets tested at the end of every integrator step
+  (falls, leaving the window, ...);
+- ``actions``: the control levels, shape ``(A,)`` or ``(A, m)``; ``interval`` and ``substeps``:
+  the decision interval and the RK4 steps per decision;
+- ``terminal_events``: static tuple, one bool per guard, True where the event always ends the
+  trajectory (the integrator then defers locating it to the end of the decision, which keeps
+  the rare, expensive work out of every vmapped substep).
+
+Systems know nothing about learning. Discrete systems (the gridworld) supply ``transition``
+instead of a vector field.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import jax.numpy as jnp
+
+# Status of a trajectory (int32 codes, shared by integrator, learners and tests).
+RUNNING = 0
+GOAL = 1  # reached the goal set G (rewarded, §5.1 Def. 5.1)
+FAIL = 2  # fell / reached a sink / left the admissible set
+ZENO = 3  # more events inside one integrator step than allowed (SPEC §1)
+HALT = 4  # stopped at a decision event (the multi-surface ball's apex); not a failure
+
+STATUS_NAMES = {RUNNING: "running", GOAL: "goal", FAIL: "fail", ZENO: "zeno", HALT: "halt"}
+
+
+class HybridSystem(Protocol):
+    n_state: int
+    state_names: tuple[str, ...]
+    terminal_events: tuple[bool, ...]
+    interval: float
+    substeps: int
+
+    @property
+    def actions(self) -> jnp.ndarray: ...
+
+    def vector_field(self, x, u, mode): ...
+
+    def guards(self, x, mode): ...
+
+    def guard_enabled(self, x, mode): ...
+
+    def reset(self, x, mode, event): ...
+
+    def terminal(self, x, mode): ...
+
+
+def check_finite(name: str, value: Any) -> None:
+    """Raise ``ValueError`` if ``value`` (scalar or array) has a NaN or infinity."""
+    arr = jnp.asarray(value)
+    if not bool(jnp.all(jnp.isfinite(arr))):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+
+
+def check_range(
+    name: str,
+    value: float,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> None:
+    """Raise ``ValueError`` naming ``name`` and the allowed range unless low <= value <= high."""
+    v = float(value)
+    if math.isnan(v):
+        raise ValueError(f"{name} must be a number, got NaN")
+    bad_low = v <= low if low_open else v < low
+    bad_high = v >= high if high_open else v > high
+    if bad_low or bad_high:
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        raise ValueError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}")
+
+
+def check_positive_int(name: str, value: Any) -> None:
+    if not isinstance(value, int | jnp.integer) or isinstance(value, bool) or int(value) < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+def levels(low: float, high: float, n: int) -> tuple[float, ...]:
+    """``n`` evenly spaced control levels on [low, high] (one level 0.0 when n == 1)."""
+    check_positive_int("n_levels", n)
+    if n == 1:
+        return (0.0,)
+    return tuple(float(v) for v in jnp.linspace(low, high, n).tolist())
