@@ -38,7 +38,8 @@ def pytree_dataclass(cls: type[T]) -> type[T]:
         return children, tuple(getattr(obj, n) for n in meta_names)
 
     def flatten(obj):
-        return tuple(getattr(obj, n) for n in data_names), tuple(getattr(obj, n) for n in meta_names)
+        data = tuple(getattr(obj, n) for n in data_names)
+        return data, tuple(getattr(obj, n) for n in meta_names)
 
     def unflatten(meta, data):
         obj = object.__new__(cls)

@@ -58,7 +58,7 @@ def find_period_one_gait(walker: CompassWalker, guess=(0.2, -0.2), h: float = 0.
         return res(z), jax.jacfwd(res)(z)
 
     z = jnp.asarray(guess, dtype)
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
         r, jac = residual_and_jacobian(z)
         dz = jnp.linalg.solve(jac, -r)
         z = z + dz

@@ -12,8 +12,9 @@ One integrator serves every continuous system. Per step of size ``h``:
    missed, unlike a sign test on the end values;
 3. the crossing is located: the step is re-integrated from ``x0`` to the cubic's root with
    one RK4 step of that size, and one Newton correction on the guard along the flow removes
-   the interpolation error. The event time error then shrinks like the RK4 local error
-   (O(h^5)) rather than like ``h`` (tested in ``tests/test_hybrid.py``);
+   the interpolation error. The event state is then as accurate as an RK4 step (local error
+   O(h^5)), so the event time converges at RK4's own order rather than like ``h`` (measured
+   log-log slope ~4 in ``tests/test_hybrid.py``);
 4. the reset is applied at the event; a non-terminal event (a bounce) continues the remaining
    part of the step in the new mode, looking for further events, at most ``max_events``
    times per step. Exceeding that bound (a Zeno accumulation) stops the trajectory with
@@ -224,6 +225,10 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, in
         return system.vector_field(x, u, mode)
 
     x1 = rk4_step(f, state.x, r, k1=f0)
+    end_status = system.terminal(x1, mode)
+    if not system.terminal_events:  # no guards: a plain RK4 step
+        return SimState(x1, mode, end_status, state.t + r, state.events), f(x1), \
+            jnp.zeros_like(r), jnp.asarray(-1, jnp.int32), jnp.zeros_like(r)
     f1 = f(x1)
     has_event, event, s = _detect(system, mode, state.x, f0, x1, f1, r)
     tau = s * r
@@ -232,7 +237,6 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, in
     terminal_kind = jnp.asarray(system.terminal_events)[event]
 
     # No event: accept the step and test the terminal sets at its end.
-    end_status = system.terminal(x1, mode)
     no_event = SimState(x1, mode, end_status, state.t + r, state.events)
     out_state, out_f, remaining = no_event, f1, jnp.zeros_like(r)
     pend_event = jnp.asarray(-1, jnp.int32)

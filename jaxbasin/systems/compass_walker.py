@@ -141,7 +141,7 @@ class CompassWalker:
 
     def terminal(self, x, mode):
         """FAIL on a fall, an over-reach or (if ``lift_off``) stance-foot lift-off."""
-        theta, phi, dtheta = x[0], x[1], x[2]
+        theta, phi = x[0], x[1]
         fail = (jnp.abs(theta) > 0.5 * jnp.pi) | (jnp.abs(phi) > jnp.pi)
         if self.lift_off:
             fail = fail | (normal_force(self, x) < 0)

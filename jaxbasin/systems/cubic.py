@@ -19,8 +19,8 @@ a = 1, decision interval 0.25, 4 RK4 steps, goal radius 0.15, five input levels 
 
 from __future__ import annotations
 
-import numpy as np
 import jax.numpy as jnp
+import numpy as np
 
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.systems.base import FAIL, GOAL, RUNNING, check_positive_int, check_range, levels
