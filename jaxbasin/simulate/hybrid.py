@@ -80,10 +80,13 @@ def initial_state(x, mode=0) -> SimState:
 class IntegratorSettings:
     """How to integrate: ``locate`` is 'rk4' (in-step location) or 'off' (events applied at
     the end of the step in which they are detected, for contrast only); ``max_events`` bounds
-    the events per step (Zeno guard)."""
+    the events per step (Zeno guard); ``root_iterations``: Newton steps on the guard's cubic
+    before the location's own Newton correction on the re-integrated trajectory (each costs
+    time in every vmapped step; 2 leave the cubic's root exact to well below the RK4 error)."""
 
     locate: str = static_field("rk4")
     max_events: int = static_field(8)
+    root_iterations: int = static_field(2)
 
     def __post_init__(self):
         if self.locate not in LOCATE_METHODS:
@@ -113,7 +116,8 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
     """First s in (0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
 
     Arguments are guard values and time derivatives at both ends of a step of size ``h``
-    (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
+    (any matching shapes). Returns ``(found, s0, s)``: ``s0`` is the first (secant) estimate
+    in the bracket, ``s`` the refined root; both are meaningless where not found.
     The cubic is split at its critical points into monotone pieces; the first piece that
     starts positive and ends non-positive holds the root, found by Newton steps kept inside
     the bracket (bisection when Newton leaves it).
@@ -155,45 +159,46 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
 
     plo, phi = p(lo), p(hi)
     denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
-    s = jnp.clip(lo + (hi - lo) * plo / denom, lo, hi)
+    s0 = s = jnp.clip(lo + (hi - lo) * plo / denom, lo, hi)
     for _ in range(iterations):
         ps = p(s)
         lo = jnp.where(ps > 0, s, lo)
         hi = jnp.where(ps > 0, hi, s)
         slope = dp(s)
         newton = s - ps / jnp.where(slope == 0, 1.0, slope)
-        inside = (newton > lo) & (newton < hi) & (slope != 0)
+        inside = (newton >= lo) & (newton <= hi) & (slope != 0)
         s = jnp.where(inside, newton, 0.5 * (lo + hi))
-    return found, s
+    return found, s0, s
 
 
-def _hermite_state(x0, f0, x1, f1, h, s):
-    """Cubic Hermite interpolation of the state at fraction ``s`` of a step (s shape (k,))."""
-    s = s[:, None]
-    s2, s3 = s * s, s * s * s
-    h00 = 2 * s3 - 3 * s2 + 1
-    h10 = s3 - 2 * s2 + s
-    h01 = -2 * s3 + 3 * s2
-    h11 = s3 - s2
-    return h00 * x0 + h10 * (h * f0) + h01 * x1 + h11 * (h * f1)
+def _detect(system, mode, x0, f0, x1, f1, h, iterations: int):
+    """First enabled event on a step: (found, event index, fraction s of the step).
 
-
-def _detect(system, mode, x0, f0, x1, f1, h):
-    """First enabled event on a step: (found, event index, fraction s of the step)."""
+    Guards are handled one by one (k is small and static), with scalar arithmetic. A crossing
+    counts only if the guard's enabling condition holds at *both ends* of the step. Evaluating
+    it at the interpolated crossing instead made XLA's CPU code of the vmapped step three to
+    four times slower (measured: 66k vs 228k compass-walker episodes/s, benchmarks/RESULTS.md),
+    and the rule is the right one for our systems: the compass walker's heel-strike condition
+    θ < 0, φ < 0 changes only at mid-stance, where φ ≈ 2θ ≈ 0 is the scuffing crossing that
+    must be ignored; a ball's impact (x' <= 0) and apex (x > 0) conditions never change within
+    the step of their crossing."""
 
     def guards(x):
         return system.guards(x, mode)
 
     g0, d0 = jax.jvp(guards, (x0,), (f0,))
     g1, d1 = jax.jvp(guards, (x1,), (f1,))
-    found, s = first_downward_root(g0, d0, g1, d1, h)
-    xs = _hermite_state(x0, f0, x1, f1, h, s)
-    k = g0.shape[0]
-    enabled = jnp.stack([system.guard_enabled(xs[i], mode)[i] for i in range(k)])
-    ok = found & enabled
-    s_key = jnp.where(ok, s, jnp.inf)
-    event = jnp.argmin(s_key).astype(jnp.int32)
-    return jnp.any(ok), event, s[event]
+    enabled = system.guard_enabled(x0, mode) & system.guard_enabled(x1, mode)
+    best_found = jnp.asarray(False)
+    best_event = jnp.asarray(0, jnp.int32)
+    best_s = jnp.asarray(jnp.inf, x0.dtype)
+    for i in range(g0.shape[0]):
+        found, _, s = first_downward_root(g0[i], d0[i], g1[i], d1[i], h, iterations)
+        ok = found & enabled[i] & (s < best_s)
+        best_found = best_found | ok
+        best_event = jnp.where(ok, i, best_event)
+        best_s = jnp.where(ok, s, best_s)
+    return best_found, best_event, jnp.where(best_found, best_s, 0.0)
 
 
 def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettings):
@@ -230,7 +235,8 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, in
         return SimState(x1, mode, end_status, state.t + r, state.events), f(x1), \
             jnp.zeros_like(r), jnp.asarray(-1, jnp.int32), jnp.zeros_like(r)
     f1 = f(x1)
-    has_event, event, s = _detect(system, mode, state.x, f0, x1, f1, r)
+    has_event, event, s = _detect(system, mode, state.x, f0, x1, f1, r,
+                                  settings.root_iterations)
     tau = s * r
     if settings.locate == "off":  # contrast: act as if the event happened at the step's end
         tau = r

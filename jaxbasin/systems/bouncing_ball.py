@@ -78,7 +78,10 @@ class BouncingBall:
         return jnp.stack([x[0]])
 
     def guard_enabled(self, x, mode):
-        return jnp.stack([x[1] <= 0])
+        # A downward crossing of x = 0 always has x' <= 0: no extra condition. (Conditions
+        # are tested at both ends of a step, and a small bounce inside one step starts its
+        # remainder with x' > 0.)
+        return jnp.ones((1,), bool)
 
     def reset(self, x, mode, event):
         v_plus = -self.restitution * x[1]
@@ -150,7 +153,9 @@ class MultiSurfaceBall:
         return jnp.stack([x[0], x[1]])
 
     def guard_enabled(self, x, mode):
-        return jnp.stack([x[1] <= 0, x[0] > 0])
+        # Impacts need no condition (see BouncingBall); an apex (x' crossing 0 downwards)
+        # only happens in flight, x >= 0, so it needs none either.
+        return jnp.ones((2,), bool)
 
     def reset(self, x, mode, event):
         eps = jnp.asarray(self.restitutions)[mode]
