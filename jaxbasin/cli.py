@@ -1,15 +1,24 @@
 """Command line: a thin layer over the public API (everything here is callable from Python).
 
     jaxbasin systems            the systems with their parameters and defaults
+    jaxbasin learn SYSTEM       learn a basin (gridworld, cubic, compass-walker) and compare it
+                                with the reference; Ctrl-C and --resume continue a run
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
+import time
+from pathlib import Path
+
+import numpy as np
 
 from jaxbasin.systems import DESCRIPTIONS, SYSTEMS, make_system, system_parameters
+
+LEARNABLE = ("gridworld", "cubic", "compass-walker")
 
 
 def systems_table() -> list[dict]:
@@ -51,6 +60,171 @@ def cmd_systems(args) -> int:
     return 0
 
 
+def _parse_grid(text: str | None, system: str):
+    if text is None or text == "thesis":
+        if text == "thesis" and system != "compass-walker":
+            raise ValueError("--grid thesis is the compass walker's grid; give counts N1,N2,...")
+        return None
+    try:
+        counts = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(
+            f"--grid must be 'thesis' or cell counts like 24,24,17,17, got {text!r}") from None
+    need = {"gridworld": 2, "cubic": 2, "compass-walker": 4}[system]
+    if len(counts) != need or min(counts) < 1:
+        raise ValueError(f"--grid for {system} needs {need} positive counts, got {text!r}")
+    return counts
+
+
+def make_setup(system: str, *, grid=None, passive=False, batch=None, horizon=None,
+               episodes=None):
+    """The experiment ``jaxbasin learn`` runs for these options (see experiments.basins)."""
+    from jaxbasin.experiments import basins as ex
+
+    if system not in LEARNABLE:
+        known = ", ".join(LEARNABLE)
+        if system in SYSTEMS:
+            raise ValueError(f"{system!r} is learned with M-tables (jaxbasin connect); "
+                             f"jaxbasin learn knows: {known}")
+        raise ValueError(f"unknown system {system!r}; known systems: {known}")
+    kw = {}
+    if batch is not None:
+        kw["batch"] = batch
+    if horizon is not None:
+        kw["horizon"] = horizon
+    if episodes is not None:
+        kw["episodes"] = episodes
+    if system == "gridworld":
+        if grid is not None:
+            kw["rows"], kw["cols"] = grid
+        return ex.gridworld_setup(**kw)
+    if system == "cubic":
+        if grid is not None:
+            kw["counts"] = grid
+        return ex.cubic_setup(passive=passive, **kw)
+    if grid is not None:
+        kw["counts"] = grid
+    if passive and batch is None:
+        kw["batch"] = 256  # 10^4 episodes need enough rounds for values to travel back
+    return ex.walker_setup(passive=passive, **kw)
+
+
+class Progress:
+    """A one-line progress bar on stderr: episodes, episodes/s, running basin size; also
+    writes the checkpoint after every chunk."""
+
+    def __init__(self, total, eps, checkpoint=None, stream=sys.stderr, quiet=False):
+        self.total, self.eps, self.checkpoint = total, eps, checkpoint
+        self.stream, self.quiet = stream, quiet
+
+    def __call__(self, q, done, seconds, curve):
+        from jaxbasin.learn.qlearning import basin_size
+
+        if self.checkpoint is not None:
+            self.checkpoint(q, done, curve)
+        if self.quiet:
+            return
+        frac = done / self.total
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        rate = done / seconds if seconds > 0 else 0.0
+        self.stream.write(f"\r[{bar}] {done:,}/{self.total:,} episodes  "
+                          f"{rate:,.0f} ep/s  basin {basin_size(q, self.eps):,} cells")
+        self.stream.flush()
+        if done >= self.total:
+            self.stream.write("\n")
+
+
+def _save_checkpoint(out: Path, settings: dict, seed: int, q, done: int, curve) -> None:
+    tmp = out / "checkpoint.tmp.npz"
+    np.savez(tmp, q=np.asarray(q), curve=np.asarray(curve), episodes_done=done, seed=seed)
+    tmp.replace(out / "checkpoint.npz")
+    (out / "checkpoint.json").write_text(json.dumps({"settings": settings, "seed": seed,
+                                                     "episodes_done": done}, default=str))
+
+
+def _load_checkpoint(out: Path, settings: dict, seed: int):
+    path = out / "checkpoint.npz"
+    if not path.exists():
+        raise ValueError(f"--resume: no checkpoint in {out}")
+    meta = json.loads((out / "checkpoint.json").read_text())
+    if json.loads(json.dumps(settings, default=str)) != meta["settings"] or meta["seed"] != seed:
+        raise ValueError(f"--resume: the checkpoint in {out} was made with other settings or "
+                         "seed; use the same options (or another --out)")
+    data = np.load(path)
+    return data["q"], int(data["episodes_done"]), data["curve"]
+
+
+def cmd_learn(args) -> int:
+    from jaxbasin.basins.basin import compare_masks
+    from jaxbasin.experiments.basins import Experiment, pd_basins, read_slice
+    from jaxbasin.learn.qlearning import learn
+    from jaxbasin.plots import plot_pd_basins, save_experiment_figures
+
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError(f"--episodes must be a positive integer, got {args.episodes}")
+    if args.batch is not None and args.batch < 1:
+        raise ValueError(f"--batch must be a positive integer, got {args.batch}")
+    setup = make_setup(args.system, grid=_parse_grid(args.grid, args.system),
+                       passive=args.passive, batch=args.batch, horizon=args.horizon,
+                       episodes=args.episodes)
+    episodes = setup.episodes
+    if setup.cfg.batch > episodes:
+        setup = dataclasses.replace(setup, cfg=dataclasses.replace(setup.cfg, batch=episodes))
+    out = Path(args.out or f"runs/{args.system}{'-passive' if args.passive else ''}")
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {**setup.settings(), "episodes": episodes}
+    q0, start, curve0 = None, 0, None
+    if args.resume:
+        q0, start, curve0 = _load_checkpoint(out, settings, args.seed)
+    progress = Progress(episodes, setup.cfg.eps, quiet=args.json,
+                        checkpoint=lambda q, d, c: _save_checkpoint(out, settings, args.seed,
+                                                                    q, d, c))
+    result = learn(setup.task, setup.cfg, episodes, seed=args.seed, q=q0, start_episode=start,
+                   curve=curve0, on_chunk=progress)
+    if result.interrupted:
+        print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
+              "keeps them: rerun with --resume to continue", file=sys.stderr)
+        return 130
+    mask, value = read_slice(setup, result.q)
+    exp = Experiment(setup, result, mask, value, compare_masks(mask, setup.reference))
+    summary = exp.summary()
+    np.savez_compressed(out / "q.npz", q=result.q, curve=result.curve)
+    names = list(setup.axes)
+    np.savez_compressed(out / "basin.npz", **{names[0]: setup.axes[names[0]],
+                                              names[1]: setup.axes[names[1]]},
+                        mask=mask, value=value, reference=setup.reference)
+    figures = save_experiment_figures(exp, out)
+    if args.system == "compass-walker" and not args.passive and not args.no_pd:
+        t0 = time.perf_counter()
+        pd = pd_basins(setup.task.system)
+        fig = plot_pd_basins(pd, learned=mask)
+        fig.savefig(out / "pd_basins.png", dpi=110)
+        figures.append(str(out / "pd_basins.png"))
+        summary["pd_basins"] = {
+            str(k): {**compare_masks(v, setup.reference).as_dict()}
+            for k, v in pd["basins"].items()}
+        summary["pd_seconds"] = time.perf_counter() - t0
+    summary["figures"] = figures
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    if args.json:
+        print(json.dumps(summary, indent=2, default=_json_default))
+    else:
+        print(f"{summary['episodes']:,} episodes in {summary['seconds']:.1f} s "
+              f"({summary['episodes_per_s']:,.0f} episodes/s, compile "
+              f"{summary['compile_seconds']:.1f} s); basin {summary['basin_cells']:,} cells; "
+              f"vs {setup.reference_name}: IoU {summary['iou']:.3f}, precision "
+              f"{summary['precision']:.3f}, recall {summary['recall']:.3f}\nwrote {out}/")
+    return 0
+
+
+def _json_default(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return str(v)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxbasin",
@@ -60,6 +234,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("systems", help="list the systems with their parameters and defaults")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func=cmd_systems)
+
+    p = sub.add_parser("learn", help="learn a basin by batched Q-learning and check it")
+    p.add_argument("system", help=f"one of {', '.join(LEARNABLE)}")
+    p.add_argument("--episodes", type=int, help="episodes (default: the thesis's numbers)")
+    p.add_argument("--batch", type=int, help="episodes per vmapped batch")
+    p.add_argument("--grid", help="'thesis' or cells per axis, e.g. 48,48,34,34")
+    p.add_argument("--passive", action="store_true", help="no control (one action: 0)")
+    p.add_argument("--horizon", type=int, help="decisions per episode (default 10 / 20)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="output folder (default runs/SYSTEM)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    p.add_argument("--no-pd", action="store_true", help="skip the PD comparison (Fig. 5.8)")
+    p.add_argument("--json", action="store_true", help="print summary.json to stdout")
+    p.set_defaults(func=cmd_learn)
     return parser
 
 

@@ -1,0 +1,5 @@
+"""Basins from tables, comparisons, and references computed independently of learning."""
+
+from jaxbasin.basins.basin import BasinComparison, basin_at_points, basin_from_q, compare_masks
+
+__all__ = ["BasinComparison", "basin_at_points", "basin_from_q", "compare_masks"]
