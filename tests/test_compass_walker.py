@@ -7,8 +7,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from jaxbasin.experiments.gait import find_period_one_gait, step_map
-from jaxbasin.simulate import initial_state, integrate_until_stop
+from jaxbasin.simulate import initial_state, integrate, integrate_until_stop
 from jaxbasin.systems import FAIL, GOAL, CompassWalker
+from jaxbasin.systems.compass_walker import normal_force
 
 GAMMA = 0.009
 
@@ -115,3 +116,14 @@ def test_near_edge_heel_strike_is_not_missed_with_coarse_steps(x64):
     # h = 0.15 RK4 is accurate to ~1e-4 here (the h = 0.01 run agrees with scipy to 1e-7).
     assert abs(float(t) - t_ref) < 1e-3
     np.testing.assert_allclose(np.asarray(z_next), z_ref, atol=1e-3)
+
+
+def test_lift_off_at_the_start_is_not_escaped():
+    """(0.3, -1.0) unloads the stance foot at once (1.0 > cos(0.291) = 0.958); one RK4 step
+    later the normal force is positive again, so a check at step ends alone would miss it."""
+    walker = CompassWalker(torques=(0.0,))
+    x0 = walker.slice_to_state(0.3, -1.0)
+    assert float(normal_force(walker, x0)) < 0
+    st = integrate(walker, initial_state(x0), 0.0, walker.interval / 4, 1)
+    assert int(st.status) == FAIL
+    assert float(st.t) == 0.0  # failed before moving

@@ -301,6 +301,15 @@ def hybrid_step(system, state: SimState, f0, u, h, settings: IntegratorSettings)
     return new, keep(f_new, f0), keep(pend_event, -1), keep(pend_tau, 0.0)
 
 
+def _check_start(system, state: SimState) -> SimState:
+    """Test the terminal sets on the starting state too: a trajectory that starts inside one
+    (e.g. a walker whose stance foot unloads at once) must not escape it within the first
+    step, as a check at step ends alone would let it."""
+    status = jnp.where(state.status == RUNNING, system.terminal(state.x, state.mode),
+                       state.status).astype(jnp.int32)
+    return SimState(state.x, state.mode, status, state.t, state.events)
+
+
 def _finalize(system, state: SimState, u, pend_event, pend_tau, settings):
     """Locate and apply a deferred terminal event (once per call of ``integrate``)."""
     if not any(system.terminal_events):
@@ -330,6 +339,7 @@ def integrate(system, state: SimState, u, duration, steps: int,
         s = integrate(ball, initial_state([1.0, 0.0]), 0.0, 2.0, 200)
     """
     settings = settings or IntegratorSettings()
+    state = _check_start(system, state)
     u = jnp.asarray(u, state.x.dtype)
     h = jnp.asarray(duration, state.x.dtype) / steps
     f0 = system.vector_field(state.x, u, state.mode)
@@ -351,6 +361,7 @@ def integrate_until_stop(system, state: SimState, u, h, max_steps: int,
     (then the state is returned RUNNING at time ``max_steps * h``). For references and gait
     analysis; forward-mode differentiable (``jax.jacfwd``)."""
     settings = settings or IntegratorSettings()
+    state = _check_start(system, state)
     u = jnp.asarray(u, state.x.dtype)
     h = jnp.asarray(h, state.x.dtype)
 
