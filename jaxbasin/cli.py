@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -180,7 +181,7 @@ def cmd_learn(args) -> int:
                         checkpoint=lambda q, d, c: _save_checkpoint(out, settings, args.seed,
                                                                     q, d, c))
     result = learn(setup.task, setup.cfg, episodes, seed=args.seed, q=q0, start_episode=start,
-                   curve=curve0, on_chunk=progress)
+                   curve=curve0, on_chunk=progress, devices=args.devices)
     if result.interrupted:
         print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
               "keeps them: rerun with --resume to continue", file=sys.stderr)
@@ -246,14 +247,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default runs/SYSTEM)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     p.add_argument("--no-pd", action="store_true", help="skip the PD comparison (Fig. 5.8)")
+    p.add_argument("--devices", type=int, default=1,
+                   help="split each batch across D local devices (CPU: one per core)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.set_defaults(func=cmd_learn)
     return parser
 
 
+def use_host_devices(n: int) -> None:
+    """Ask XLA for ``n`` CPU devices (one per core). Must run before JAX's first computation;
+    nothing in jaxbasin computes at import, so ``main`` can call it after parsing."""
+    flag = f"--xla_force_host_platform_device_count={n}"
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "devices", 1) > 1:
+        use_host_devices(args.devices)
     try:
         return int(args.func(args) or 0)
     except ValueError as err:  # bad input: one clear line, no traceback

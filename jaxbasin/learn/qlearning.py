@@ -143,13 +143,33 @@ def episode_randomness(key, episode_id, n_uniforms: int, horizon: int, n_actions
 
 def apply_updates(q, flat, delta, active, alpha):
     """Move q (T, S, A) at flat indices s*A + a (B,) by α × the mean TD error (T, B) of the
-    active episodes writing each entry (the duplicate rule of the module docstring)."""
+    active episodes writing each entry (the duplicate rule of the module docstring).
+
+    The sums are formed in a fixed order that does not depend on how the batch is laid out:
+    the writes are sorted by (entry, episode position) with a stable sort, summed per entry
+    by a segmented ``associative_scan``, and each entry is written once. Scatter-adds of
+    colliding floats would instead sum in an order the compiler and the device split choose,
+    so a two-device run could differ from a one-device run in the last bit (and then in an
+    argmax). This also avoids a table-sized count array per decision.
+    """
     n_tables, n_cells, n_actions = q.shape
-    w = active.astype(q.dtype)
-    counts = jnp.zeros((n_cells * n_actions,), q.dtype).at[flat].add(w)
-    c = counts[flat]
-    upd = alpha * delta * w / jnp.where(c > 0, c, 1.0)
-    qf = q.reshape(n_tables, n_cells * n_actions).at[:, flat].add(upd)
+    n = n_cells * n_actions
+    key = jnp.where(active, flat, n)  # inactive writes sort last and are dropped
+    order = jnp.argsort(key, stable=True)
+    k = key[order]
+    values = jnp.concatenate([delta[:, order], jnp.ones((1, k.shape[0]), delta.dtype)])
+    new_run = jnp.concatenate([jnp.ones((1,), bool), k[1:] != k[:-1]])
+    last_of_run = jnp.concatenate([k[1:] != k[:-1], jnp.ones((1,), bool)])
+
+    def segmented_sum(a, b):  # (start flag, partial sum); b follows a
+        fa, va = a
+        fb, vb = b
+        return fa | fb, jnp.where(fb, vb, va + vb)
+
+    _, sums = jax.lax.associative_scan(segmented_sum, (new_run[None, :], values), axis=1)
+    mean = sums[:-1] / sums[-1:]
+    target = jnp.where(last_of_run & (k < n), k, n)  # one write per entry; n is dropped
+    qf = q.reshape(n_tables, n).at[:, target].add(alpha * mean, mode="drop")
     return qf.reshape(q.shape)
 
 
@@ -161,11 +181,33 @@ def rewards_for(cfg: QConfig, status):
     ])
 
 
-def run_batch(task: Task, cfg: QConfig, q, key, first_episode, total_episodes):
+def batch_sharding(devices: int):
+    """Sharding of the episode axis over the first ``devices`` local devices (None for 1).
+
+    On a CPU, ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` (set before JAX starts)
+    gives two devices, one per core."""
+    if devices == 1:
+        return None
+    available = jax.devices()
+    if devices < 1 or devices > len(available):
+        raise ValueError(
+            f"devices must be in 1..{len(available)} (the devices JAX sees), got {devices}; "
+            "on a CPU set XLA_FLAGS=--xla_force_host_platform_device_count=N before JAX starts")
+    mesh = jax.sharding.Mesh(np.asarray(available[:devices]), ("batch",))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+
+
+def run_batch(task: Task, cfg: QConfig, q, key, first_episode, total_episodes, sharding=None):
     """Learn from episodes ``first_episode .. first_episode + batch - 1`` (those at or past
-    ``total_episodes`` are inactive). Returns (q, returns of table 0 per episode (B,))."""
+    ``total_episodes`` are inactive). Returns (q, returns of table 0 per episode (B,)).
+
+    With ``sharding`` (from ``batch_sharding``) the episodes are split across devices; the
+    table stays replicated and every device applies the same, order-fixed update
+    (``apply_updates``), so the tables equal those of a one-device run bit for bit."""
     n_actions = task.n_actions
     ids = first_episode + jnp.arange(cfg.batch, dtype=jnp.int32)
+    if sharding is not None:
+        ids = jax.lax.with_sharding_constraint(ids, sharding)
     valid = ids < total_episodes
     u0, u_explore, a_random = jax.vmap(
         lambda i: episode_randomness(key, i, task.sampler.n_uniforms, cfg.horizon, n_actions)
@@ -197,13 +239,14 @@ def run_batch(task: Task, cfg: QConfig, q, key, first_episode, total_episodes):
     return q, rewards.sum(axis=0)
 
 
-def _run_rounds(task, cfg, q, key, first_episode, total_episodes, rounds: int):
+def _run_rounds(task, cfg, q, key, first_episode, total_episodes, rounds: int, sharding=None):
     """``rounds`` consecutive batches in one compiled loop; returns q and the mean return of
     each round (rounds,)."""
 
     def body(i, carry):
         q, curve = carry
-        q, ret = run_batch(task, cfg, q, key, first_episode + i * cfg.batch, total_episodes)
+        q, ret = run_batch(task, cfg, q, key, first_episode + i * cfg.batch, total_episodes,
+                           sharding)
         n_valid = jnp.clip(total_episodes - (first_episode + i * cfg.batch), 0, cfg.batch)
         curve = curve.at[i].set(jnp.sum(ret) / jnp.maximum(n_valid, 1))
         return q, curve
@@ -212,7 +255,7 @@ def _run_rounds(task, cfg, q, key, first_episode, total_episodes, rounds: int):
 
 
 # Not donating q: an interrupted call then leaves the previous chunk's tables intact.
-_run_rounds_jit = jax.jit(_run_rounds, static_argnames=("rounds",))
+_run_rounds_jit = jax.jit(_run_rounds, static_argnames=("rounds", "sharding"))
 
 
 def basin_size(q, eps) -> int:
@@ -239,7 +282,7 @@ class LearnResult:
 
 def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, q=None,
           start_episode: int = 0, curve=None, rounds_per_chunk: int | None = None,
-          on_chunk: Callable | None = None) -> LearnResult:
+          on_chunk: Callable | None = None, devices: int = 1) -> LearnResult:
     """Run ``episodes`` episodes of batched Q-learning.
 
     Args:
@@ -252,6 +295,8 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, q=None,
       rounds_per_chunk: batches per compiled call (progress and checkpoints come between).
       on_chunk: ``on_chunk(q, episodes_done, seconds, curve)`` after each chunk, e.g. a
         progress bar or a checkpoint writer.
+      devices: local devices to split each batch across (``batch`` must be divisible);
+        the tables are the same as with one device.
 
     On KeyboardInterrupt the tables of the last finished chunk are returned with
     ``interrupted=True`` (nothing learned in finished chunks is lost).
@@ -270,7 +315,14 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, q=None,
     key_init, key_run = jax.random.split(key)
     if q is None:
         q = init_tables(key_init, cfg, task.grid.n_cells, task.n_actions)
+    sharding = batch_sharding(devices)
+    if cfg.batch % devices:
+        raise ValueError(f"batch ({cfg.batch}) must be divisible by devices ({devices})")
     q = jnp.asarray(q, jnp.float32)
+    if sharding is not None:
+        replicated = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
+        q = jax.device_put(q, replicated)
+        key_run = jax.device_put(key_run, replicated)
     expected = (cfg.n_tables, task.grid.n_cells, task.n_actions)
     if q.shape != expected:
         raise ValueError(f"tables have shape {q.shape}, the task needs {expected}")
@@ -288,7 +340,7 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, q=None,
             if first or rounds != rounds_per_chunk:
                 # Compile (and time it separately) before the timed run.
                 compiled = _run_rounds_jit.lower(task, cfg, q, key_run, done, episodes,
-                                                 rounds=rounds).compile()
+                                                 rounds=rounds, sharding=sharding).compile()
                 compile_seconds += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 first = False

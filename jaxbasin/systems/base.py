@@ -27,6 +27,7 @@ import math
 from typing import Any, Protocol
 
 import jax.numpy as jnp
+import numpy as np
 
 # Status of a trajectory (int32 codes, shared by integrator, learners and tests).
 RUNNING = 0
@@ -97,4 +98,6 @@ def levels(low: float, high: float, n: int) -> tuple[float, ...]:
     check_positive_int("n_levels", n)
     if n == 1:
         return (0.0,)
-    return tuple(float(v) for v in jnp.linspace(low, high, n).tolist())
+    # NumPy, not jax.numpy: module-level defaults must not start a JAX backend at import
+    # (the CLI sets XLA_FLAGS for --devices before the first computation).
+    return tuple(float(v) for v in np.linspace(low, high, n).tolist())
