@@ -218,6 +218,39 @@ def cmd_learn(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from jaxbasin.experiments.sweep import plot_sweep, sweep
+
+    if args.grids is None:
+        args.grids = "12,24,48,96" if args.system == "cubic" else "12,24,36,48"
+    try:
+        grids = [int(v) for v in args.grids.split(",")]
+    except ValueError:
+        raise ValueError(f"--grids must be cell counts like 12,24,48, got {args.grids!r}") \
+            from None
+    out = Path(args.out or f"runs/sweep-{args.system}")
+    out.mkdir(parents=True, exist_ok=True)
+
+    def show(row):
+        if not args.json:
+            print(f"grid {','.join(map(str, row.grid)):>14}  cells {row.cells:>10,}  "
+                  f"episodes {row.episodes:>10,}  {row.seconds:7.1f} s  IoU {row.iou:.3f}  "
+                  f"precision {row.precision:.3f}  recall {row.recall:.3f}", flush=True)
+
+    per_cell = args.episodes_per_cell or (200 if args.system == "cubic" else 1000)
+    rows = sweep(args.system, grids, per_cell, seed=args.seed, on_row=show)
+    table = {"system": args.system, "episodes_per_cell": per_cell,
+             "seed": args.seed, "rows": [r.as_dict() for r in rows]}
+    (out / "sweep.json").write_text(json.dumps(table, indent=2))
+    fig = plot_sweep(rows, args.system)
+    fig.savefig(out / "sweep.png", dpi=110)
+    if args.json:
+        print(json.dumps(table, indent=2))
+    else:
+        print(f"wrote {out}/sweep.json and sweep.png")
+    return 0
+
+
 def _json_default(v):
     if isinstance(v, np.generic):
         return v.item()
@@ -251,6 +284,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="split each batch across D local devices (CPU: one per core)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.set_defaults(func=cmd_learn)
+
+    p = sub.add_parser("sweep", help="learn on several grids: does the basin converge?")
+    p.add_argument("system", help="cubic or compass-walker")
+    p.add_argument("--grids", default=None,
+                   help="cells on the first axis per run (default 12,24,48,96; the compass "
+                        "walker's default stops at 48: 96 needs a 3.2 GB table)")
+    p.add_argument("--episodes-per-cell", type=int, default=None,
+                   help="episodes per cell of the start region (default 200 cubic, 1000 walker)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sweep)
     return parser
 
 
