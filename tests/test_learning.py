@@ -207,3 +207,20 @@ def test_setup_is_replaceable():
     s = cubic_setup(passive=True, episodes=10)
     s2 = dataclasses.replace(s, cfg=dataclasses.replace(s.cfg, batch=5))
     assert s2.cfg.batch == 5
+
+
+def _toward_goal(x):
+    """Heuristic gridworld policy: move along the row first, then the column (N W S E)."""
+    r, c = x[0], x[1]
+    return jnp.where(c < 2, 3, jnp.where(c > 2, 1, jnp.where(r < 2, 2, 0))).astype(jnp.int32)
+
+
+def test_heuristic_seeding_matches_sequential_and_helps():
+    task = dataclasses.replace(gridworld_task(), seed_policy=_toward_goal)
+    cfg = QConfig(batch=1, horizon=12, gamma=0.9, seed_episodes=20, explore=0.3)
+    batched = learn(task, cfg, 40, seed=2).q
+    assert np.array_equal(batched, sequential_q_learning(task, cfg, 40, seed=2))
+    # 20 seeded episodes reach the goal every time: more cells credited than without.
+    plain = learn(task, dataclasses.replace(cfg, seed_episodes=0), 20, seed=2).q
+    seeded = learn(task, cfg, 20, seed=2).q
+    assert (seeded[0].max(-1) > cfg.eps).sum() > (plain[0].max(-1) > cfg.eps).sum()
