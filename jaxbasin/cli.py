@@ -3,6 +3,8 @@
     jaxbasin systems            the systems with their parameters and defaults
     jaxbasin learn SYSTEM       learn a basin (gridworld, cubic, compass-walker) and compare it
                                 with the reference; Ctrl-C and --resume continue a run
+    jaxbasin sweep SYSTEM       the same on several grids: agreement against cell size
+    jaxbasin bench [SYSTEM ...] learning episodes/s vs NumPy and scipy baselines
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxbasin.cli_bench import add_bench_parser
 from jaxbasin.systems import DESCRIPTIONS, SYSTEMS, make_system, system_parameters
 
 LEARNABLE = ("gridworld", "cubic", "compass-walker")
@@ -296,6 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)
+
+    add_bench_parser(sub)
     return parser
 
 

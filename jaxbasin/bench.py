@@ -1,0 +1,271 @@
+"""Throughput benchmarks of the batched learner, with baselines measured in the same run.
+
+``bench_system(name, batches=(...))`` measures, per batch size, how many learning episodes
+per second the JAX engine runs (simulation and table update together: ``jaxbasin.learn``'s
+``learn`` on the experiment's own setup, fresh tables each run, compile time excluded and
+reported separately, the median of ``repeats`` runs after a warm-up run). Beside it, in the
+same process and on the same problem (dynamics, decision interval, substeps, horizon, grid,
+reward rule), the baselines of ``benchmarks/baselines.py``:
+
+- ``numpy_vectorized``: hand-vectorized NumPy over the batch, finished episodes dropped from
+  the arrays (``numpy_vectorized_full_horizon``: the same without dropping, i.e. the work
+  the vmapped engine does);
+- ``scipy_per_episode``: one episode at a time, ``solve_ivp`` per decision (the thesis's way).
+
+Figures reported per batch:
+
+- ``episodes_per_s``: episodes learned per second of wall-clock time (median of repeats);
+- ``substeps_per_s``: episodes/s × horizon × substeps, the RK4 substeps the vmapped engine
+  integrates per second (it integrates finished episodes too, frozen by ``where``);
+- ``peak_rss_delta_mib``: growth of the process's peak resident set size (``ru_maxrss``)
+  during that batch's measurement. It is a high-water mark: it grows only if this batch
+  needs more memory than anything before it in the process, so batches are measured in
+  ascending order; 0 means "no more than an earlier measurement".
+
+``devices > 1`` splits each batch over that many JAX devices (``learn(..., devices=D)``); on
+a CPU the process must start with ``XLA_FLAGS=--xla_force_host_platform_device_count=D``
+(set before JAX starts), else a ``ValueError`` says so. The baselines always use one core
+(NumPy elementwise code is single-threaded).
+
+Example::
+
+    from jaxbasin.bench import bench_system
+    rec = bench_system("compass-walker", batches=(16384, 65536))
+    print(rec["episodes_per_s"], rec["baselines"])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import inspect
+import os
+import platform
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from jaxbasin.learn.qlearning import learn
+from jaxbasin.systems.compass_walker import THESIS_INTERVAL
+
+BENCH_SYSTEMS = ("compass-walker", "cubic", "gridworld")
+DEFAULT_BATCHES = {"compass-walker": (65536,), "cubic": (16384,), "gridworld": (1024,)}
+#: Episodes per timed JAX run (rounded up to whole batches): about 3 s for the walker.
+DEFAULT_EPISODES = {"compass-walker": 1 << 19, "cubic": 1 << 19, "gridworld": 1 << 17}
+#: Episodes of the per-episode scipy baseline ("a few hundred").
+DEFAULT_SCIPY_EPISODES = {"compass-walker": 200, "cubic": 300}
+
+_BASELINES_NAME = "jaxbasin_benchmarks_baselines"
+
+
+def load_baselines():
+    """The module ``benchmarks/baselines.py`` of a source checkout, or None without one
+    (the baselines are not part of the installed package)."""
+    if _BASELINES_NAME in sys.modules:
+        return sys.modules[_BASELINES_NAME]
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "baselines.py"
+    if not path.exists():
+        return None
+    spec = importlib.util.spec_from_file_location(_BASELINES_NAME, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[_BASELINES_NAME] = module  # dataclasses look their module up here
+    spec.loader.exec_module(module)
+    return module
+
+
+def bench_setup(name: str, batch: int, *, slope: float = 0.009,
+                interval: float = THESIS_INTERVAL, substeps: int = 4,
+                horizon: int | None = None):
+    """The experiment setup benchmarked for ``name`` at ``batch``: the one ``jaxbasin learn``
+    runs (``jaxbasin.experiments.basins``), with the compass walker's slope, decision
+    interval (τ), substeps and horizon as given (defaults: the thesis settings)."""
+    from jaxbasin.experiments import basins as ex
+
+    if name == "compass-walker":
+        setup = ex.walker_setup(batch=batch, episodes=batch, slope=slope, substeps=substeps,
+                                horizon=10 if horizon is None else horizon)
+        walker = dataclasses.replace(setup.task.system, interval=float(interval))
+        task = dataclasses.replace(setup.task, system=walker)
+        return dataclasses.replace(setup, task=task,
+                                   extras={**setup.extras, "interval": float(interval)})
+    kw = {} if horizon is None else {"horizon": horizon}
+    if name == "cubic":
+        return ex.cubic_setup(passive=False, batch=batch, episodes=batch, **kw)
+    if name == "gridworld":
+        return ex.gridworld_setup(batch=batch, episodes=batch, **kw)
+    raise ValueError(f"unknown benchmark system {name!r}; known: {', '.join(BENCH_SYSTEMS)}")
+
+
+def _peak_rss_mib() -> float:
+    # Linux reports ru_maxrss in KiB, macOS in bytes.
+    scale = 1.0 / 1024 if sys.platform != "darwin" else 1.0 / (1024 * 1024)
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
+
+
+def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
+                devices: int = 1) -> dict:
+    """Learning throughput of the JAX engine on ``setup`` (module docstring), its batch
+    split over ``devices`` devices."""
+    batch = setup.cfg.batch
+    kw = {"devices": devices} if devices > 1 else {}
+    rounds = max(1, -(-episodes // batch))
+    episodes = rounds * batch
+    rss0 = _peak_rss_mib()
+    warm = learn(setup.task, setup.cfg, episodes, seed=seed, rounds_per_chunk=rounds, **kw)
+    rates = []
+    for r in range(repeats):
+        res = learn(setup.task, setup.cfg, episodes, seed=seed + 1 + r, rounds_per_chunk=rounds,
+                    **kw)
+        rates.append(res.episodes_per_s)
+    eps = statistics.median(rates)
+    system = setup.task.system
+    substeps = int(getattr(system, "substeps", 1))
+    return {
+        "batch": batch,
+        "episodes_per_run": episodes,
+        "episodes_per_s": eps,
+        "runs_episodes_per_s": rates,
+        "warmup_episodes_per_s": warm.episodes_per_s,
+        "compile_seconds": warm.compile_seconds,
+        "substeps_per_s": eps * setup.cfg.horizon * substeps,
+        "peak_rss_delta_mib": max(0.0, _peak_rss_mib() - rss0),
+        "table_mib": np.asarray(warm.q).nbytes / 2**20,
+    }
+
+
+def _baseline_summary(res: dict) -> dict:
+    return {"episodes_per_s": res["episodes_per_s"], "episodes": res["episodes"],
+            "seconds": res["seconds"], "batch": res["batch"],
+            "decisions_per_episode": res["decisions"] / res["episodes"]}
+
+
+def measure_numpy(setup, episodes: int, repeats: int = 3, compact: bool = True,
+                  seed: int = 0) -> dict | None:
+    """``numpy_vectorized`` on ``setup`` at its batch: median of ``repeats`` runs of
+    ``episodes`` episodes from fresh tables (as the JAX runs)."""
+    bl = load_baselines()
+    if bl is None or setup.name not in ("compass-walker", "cubic"):
+        return None
+    runs = [bl.numpy_vectorized(setup, episodes, seed=seed + r, compact=compact)
+            for r in range(repeats)]
+    best = sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
+    out = _baseline_summary(best)
+    out["runs_episodes_per_s"] = [r["episodes_per_s"] for r in runs]
+    out["compact"] = compact
+    return out
+
+
+def measure_scipy(setup, episodes: int, seed: int = 0) -> dict | None:
+    """``scipy_per_episode`` on ``setup`` for ``episodes`` episodes (one run)."""
+    bl = load_baselines()
+    if bl is None or setup.name not in ("compass-walker", "cubic"):
+        return None
+    res = bl.scipy_per_episode(setup, episodes, seed=seed)
+    out = _baseline_summary(res)
+    out["options"] = res["options"]
+    return out
+
+
+def check_devices(devices: int) -> None:
+    """Refuse a device count this process cannot run (before any measurement)."""
+    if not isinstance(devices, int) or devices < 1:
+        raise ValueError(f"devices must be a positive integer, got {devices!r}")
+    if devices == 1:
+        return
+    if "devices" not in inspect.signature(learn).parameters:
+        raise ValueError(f"--devices {devices}: this jaxbasin.learn does not shard episodes "
+                         "over devices; benchmark with --devices 1")
+    have = jax.device_count()
+    if have < devices:
+        raise ValueError(
+            f"--devices {devices}: JAX sees {have} device(s); on a CPU start the process with "
+            f"XLA_FLAGS=--xla_force_host_platform_device_count={devices} set before JAX "
+            "starts")
+
+
+def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
+                 episodes: int | None = None, scipy_episodes: int | None = None,
+                 baselines: bool = True, full_horizon_baseline: bool = True,
+                 slope: float = 0.009, interval: float = THESIS_INTERVAL, substeps: int = 4,
+                 horizon: int | None = None, seed: int = 0) -> dict:
+    """Benchmark one system: JAX learning throughput per batch, baselines in the same run.
+
+    Args:
+      name: 'compass-walker', 'cubic' or 'gridworld' (no baselines for the gridworld).
+      batches: batch sizes (default ``DEFAULT_BATCHES[name]``), measured in ascending order.
+      devices: JAX devices each batch is split over (see module docstring).
+      repeats: timed runs per batch (median reported), after one warm-up run.
+      episodes: episodes per timed run (default ``DEFAULT_EPISODES[name]``, whole batches).
+      scipy_episodes: episodes of the scipy baseline (default a few hundred).
+      baselines: measure the baselines (NumPy per batch, scipy once).
+      full_horizon_baseline: also NumPy without dropping finished episodes.
+      slope, interval, substeps, horizon: compass-walker settings (default: the thesis's:
+        γ = 0.009, 0.3132 τ, 4 RK4 substeps, 10 decisions).
+
+    Returns a dict: ``system``, ``episodes_per_s`` and ``batch`` of the fastest batch,
+    ``baselines`` ({'scipy_per_episode', 'numpy_vectorized'} episodes/s, NumPy at that
+    batch), ``ratios``, ``devices``, ``slope``, ``interval``, ``substeps``, ``horizon``,
+    ``per_batch`` (all figures per batch), ``baseline_details`` and ``machine``.
+    """
+    check_devices(devices)
+    if name not in BENCH_SYSTEMS:
+        raise ValueError(f"unknown benchmark system {name!r}; known: {', '.join(BENCH_SYSTEMS)}")
+    batches = sorted(int(b) for b in (batches or DEFAULT_BATCHES[name]))
+    if not batches or batches[0] < 1:
+        raise ValueError(f"batch sizes must be positive integers, got {batches}")
+    if not isinstance(repeats, int) or repeats < 1:
+        raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+    episodes = episodes or DEFAULT_EPISODES[name]
+    kw = {"slope": slope, "interval": interval, "substeps": substeps, "horizon": horizon}
+    per_batch = []
+    setup = None
+    for b in batches:
+        setup = bench_setup(name, b, **kw)
+        if b % devices:
+            raise ValueError(f"batch {b} must be divisible by devices ({devices})")
+        rec = measure_jax(setup, episodes, repeats, seed, devices)
+        if baselines:
+            n_np = rec["episodes_per_run"]
+            rec["numpy_vectorized"] = measure_numpy(setup, n_np, repeats, True, seed)
+            if full_horizon_baseline:
+                rec["numpy_vectorized_full_horizon"] = measure_numpy(setup, n_np, 1, False,
+                                                                     seed)
+        per_batch.append(rec)
+    best = max(per_batch, key=lambda r: r["episodes_per_s"])
+    scipy = None
+    if baselines:
+        scipy = measure_scipy(setup, scipy_episodes or DEFAULT_SCIPY_EPISODES.get(name, 200),
+                              seed)
+    np_best = best.get("numpy_vectorized")
+    base = {"scipy_per_episode": scipy and scipy["episodes_per_s"],
+            "numpy_vectorized": np_best and np_best["episodes_per_s"]}
+    ratios = {f"jax/{k}": best["episodes_per_s"] / v for k, v in base.items() if v}
+    system = setup.task.system
+    return {
+        "system": name,
+        "episodes_per_s": best["episodes_per_s"],
+        "baselines": base,
+        "ratios": ratios,
+        "devices": devices,
+        "batch": best["batch"],
+        "slope": float(system.slope) if name == "compass-walker" else None,
+        "interval": float(getattr(system, "interval", 1.0)),
+        "substeps": int(getattr(system, "substeps", 1)),
+        "horizon": int(setup.cfg.horizon),
+        "per_batch": per_batch,
+        "baseline_details": {"scipy_per_episode": scipy},
+        "machine": machine(),
+    }
+
+
+def machine() -> dict:
+    """What the figures were measured on."""
+    return {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
+            "jax": jax.__version__, "backend": jax.default_backend(),
+            "jax_devices": jax.device_count(), "numpy": np.__version__,
+            "time": time.strftime("%Y-%m-%d %H:%M:%S")}

@@ -1,0 +1,87 @@
+"""``jaxbasin bench``: learning throughput with baselines measured in the same run.
+
+    jaxbasin bench [SYSTEM ...] [--batch B ...] [--devices D] [--json]
+
+A thin layer over ``jaxbasin.bench.bench_system``. ``--json`` prints a list with one object
+per system: {"system", "episodes_per_s", "baselines": {"scipy_per_episode",
+"numpy_vectorized"}, "devices", "batch", "slope", "interval", "substeps", "horizon", ...}.
+"""
+
+from __future__ import annotations
+
+import json
+
+from jaxbasin.bench import BENCH_SYSTEMS
+from jaxbasin.systems.compass_walker import THESIS_INTERVAL
+
+
+def add_bench_parser(subparsers) -> None:
+    """Register the ``bench`` command on an argparse ``subparsers`` object."""
+    p = subparsers.add_parser(
+        "bench", help="measure learning episodes/s against NumPy and scipy baselines")
+    p.add_argument("systems", nargs="*", metavar="SYSTEM",
+                   help=f"one or more of {', '.join(BENCH_SYSTEMS)} (default compass-walker)")
+    p.add_argument("--batch", type=int, nargs="+", metavar="B",
+                   help="batch size(s) (default: 65536 for the compass walker)")
+    p.add_argument("--devices", type=int, default=1,
+                   help="JAX devices to split each batch over (on a CPU set XLA_FLAGS="
+                   "--xla_force_host_platform_device_count=D before starting)")
+    p.add_argument("--repeats", type=int, default=3, help="timed runs per batch (median)")
+    p.add_argument("--episodes", type=int, help="episodes per timed JAX run")
+    p.add_argument("--scipy-episodes", type=int, help="episodes of the scipy baseline")
+    p.add_argument("--no-baselines", action="store_true", help="measure the JAX engine only")
+    p.add_argument("--slope", type=float, default=0.009, help="compass-walker slope (rad)")
+    p.add_argument("--interval", type=float, default=THESIS_INTERVAL,
+                   help="compass-walker decision interval (τ; default 0.3132 = 0.1 s)")
+    p.add_argument("--substeps", type=int, default=4, help="RK4 substeps per decision")
+    p.add_argument("--horizon", type=int, help="decisions per episode (default 10 / 20)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    from jaxbasin.bench import bench_system, check_devices
+
+    check_devices(args.devices)  # refuse before any measurement
+    systems = args.systems or ["compass-walker"]
+    for name in systems:
+        if name not in BENCH_SYSTEMS:
+            raise ValueError(f"unknown benchmark system {name!r}; known: "
+                             f"{', '.join(BENCH_SYSTEMS)}")
+    if args.batch is not None and min(args.batch) < 1:
+        raise ValueError(f"--batch must be positive integers, got {args.batch}")
+    records = []
+    for name in systems:
+        rec = bench_system(name, batches=args.batch, devices=args.devices,
+                           repeats=args.repeats, episodes=args.episodes,
+                           scipy_episodes=args.scipy_episodes,
+                           baselines=not args.no_baselines, slope=args.slope,
+                           interval=args.interval, substeps=args.substeps,
+                           horizon=args.horizon)
+        records.append(rec)
+        if not args.json:
+            _print_record(rec)
+    if args.json:
+        print(json.dumps(records, indent=2))
+    return 0
+
+
+def _fmt(v, digits=0) -> str:
+    return "-" if v is None else f"{v:,.{digits}f}"
+
+
+def _print_record(rec: dict) -> None:
+    print(f"{rec['system']}: horizon {rec['horizon']}, {rec['substeps']} substeps of "
+          f"{rec['interval'] / rec['substeps']:.4g}, {rec['devices']} device(s), "
+          f"{rec['machine']['cpus']} CPUs")
+    print(f"  {'batch':>8} {'JAX ep/s':>12} {'substeps/s':>14} {'compile s':>9} "
+          f"{'NumPy ep/s':>12} {'NumPy full':>12} {'peak RSS +MiB':>13}")
+    for r in rec["per_batch"]:
+        npv = (r.get("numpy_vectorized") or {}).get("episodes_per_s")
+        npf = (r.get("numpy_vectorized_full_horizon") or {}).get("episodes_per_s")
+        print(f"  {r['batch']:>8} {_fmt(r['episodes_per_s']):>12} "
+              f"{r['substeps_per_s']:>14.3g} {r['compile_seconds']:>9.1f} {_fmt(npv):>12} "
+              f"{_fmt(npf):>12} {r['peak_rss_delta_mib']:>13.0f}")
+    sc = rec["baselines"]["scipy_per_episode"]
+    print(f"  scipy per episode: {_fmt(sc, 1)} episodes/s; ratios: " + ", ".join(
+        f"{k} {v:,.1f}x" for k, v in rec["ratios"].items()))
