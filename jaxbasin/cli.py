@@ -5,6 +5,8 @@
                                 with the reference; Ctrl-C and --resume continue a run
     jaxbasin sweep SYSTEM       the same on several grids: agreement against cell size
     jaxbasin bench [SYSTEM ...] learning episodes/s vs NumPy and scipy baselines
+    jaxbasin connect --sequence 2,3,1,2 --cyclic
+                                check a sequence of multi-surface-ball subtasks with M-tables
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxbasin.cli_bench import add_bench_parser
+from jaxbasin.cli_connect import add_connect_parser
 from jaxbasin.systems import DESCRIPTIONS, SYSTEMS, make_system, system_parameters
 
 LEARNABLE = ("gridworld", "cubic", "compass-walker")
@@ -301,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
 
     add_bench_parser(sub)
+    add_connect_parser(sub)
     return parser
 
 

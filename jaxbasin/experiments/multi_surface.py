@@ -1,0 +1,453 @@
+"""The multi-surface bouncing ball as M-table learning tasks (thesis §6.2, Fig. 6.5–6.13;
+SPEC §2.4–2.5), and the data of its figures.
+
+States. A subtask's state is taken at an apex, *just after* the decision there (the
+"switch instant"): apex height h on a grid of ``n_cells`` uniform cells on [0, h_max],
+the surface S beneath the ball (0-based), and the number k of apexes already waited in
+this subtask (k < horizon): cell index ``(k · n_surfaces + S) · n_cells + cell(h)``.
+
+Transitions. From (h, S, k) the ball falls, bounces on S and rises to the next apex h'
+(simulated by the hybrid integrator, ``integrate_until_stop`` until the apex event halts it;
+the closed form ``next_apex_height`` only checks it in the tests). There the action, a
+shift u in -2..2, is applied if ``allowed_shifts(h', S)`` permits it (L1/L2 rule):
+
+- S + u = target: the goal is reached; its **goal cell** is cell(h') on the target surface
+  (the post-switch state at the switch instant);
+- else, if k + 1 < horizon: the state (h', S + u, k + 1) (the subtask waits an apex);
+- else: failure (it had to have switched within ``horizon`` apexes).
+
+Apexes at or above h_max (outside the window) end the episode without an update.
+``horizon = 1`` (default) is the thesis's figures: switch at the next apex.
+
+Goal-cell map (SPEC §4): the post-switch state at height cell c on surface j is the entry
+state (k = 0, S = j, cell c) of the next subtask, on the same height grid.
+
+Restitution law. ``"velocity"`` (SPEC, the dynamics as written): x'+ = -ε x'-, so one
+bounce scales the apex height by ε². ``"height"``: the apex height scales by ε, i.e. the
+post-impact speed is sqrt(ε) times the impact speed; the integrator then runs the ball with
+restitutions sqrt(ε). The thesis's printed minimum switch heights of the connected cycle
+2 -> 3 -> 1 -> 2, 4.8 / 6.0 / 4.8 (Fig. 6.9), follow from the height law (6 / 1.25 = 4.8,
+0.8 · 6 = 4.8); velocity restitution gives 6 / 1.25² = 3.84, 6.0 and 3.84
+(``docs/multi_surface_ball.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbasin.basins.connectivity import ConnectivityResult, Subtask, check
+from jaxbasin.learn import bitset
+from jaxbasin.learn.grid import uniform_grid
+from jaxbasin.learn.mtable import MConfig, MResult, learn_mtable
+from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
+from jaxbasin.systems.base import FAIL, GOAL, HALT, RUNNING, check_range
+from jaxbasin.systems.bouncing_ball import BouncingBall, MultiSurfaceBall
+
+LAWS = ("velocity", "height")
+TRANSITIONS = ("integrator", "closed_form")
+
+
+def height_ratio(eps: float, law: str) -> float:
+    """Apex-height factor of one bounce: ε² (velocity law) or ε (height law)."""
+    if law not in LAWS:
+        raise ValueError(f"restitution_law must be one of {LAWS}, got {law!r}")
+    return eps * eps if law == "velocity" else eps
+
+
+def effective_ball(restitutions, levels, law: str, gravity: float = 9.81) -> MultiSurfaceBall:
+    """The ball the integrator runs: restitutions ε (velocity law) or sqrt(ε) (height law)."""
+    height_ratio(1.0, law)
+    eps = tuple(float(e) for e in restitutions)
+    if law == "height":
+        eps = tuple(math.sqrt(e) for e in eps)
+    return MultiSurfaceBall(restitutions=eps, levels=tuple(float(v) for v in levels),
+                            gravity=gravity)
+
+
+def flight(ball: MultiSurfaceBall, x, surface, dt, max_steps: int):
+    """Next apex height from state ``x = (x, x')`` over ``surface`` (0-based), by the hybrid
+    integrator; +inf if no apex was reached within ``max_steps`` steps of ``dt``."""
+    st = integrate_until_stop(ball, initial_state(jnp.asarray(x), mode=surface), 0.0, dt,
+                              max_steps)
+    return jnp.where(st.status == HALT, st.x[0], jnp.inf)
+
+
+@jax.jit
+def flight_batch(ball: MultiSurfaceBall, x, surface, dt, max_steps):
+    """``flight`` vmapped over states (P, 2) and surfaces (P,) (``dt`` and ``max_steps``
+    are traced: one compilation per ball)."""
+    return jax.vmap(lambda p, s: flight(ball, p, s, dt, max_steps))(x, surface)
+
+
+def max_flight_steps(ball: MultiSurfaceBall, h_max: float, dt: float, dx_max: float = 0.0):
+    """Steps that cover a fall from h_max (at speed up to dx_max) and the rise after the
+    bounce on the bounciest surface, with a margin of 4 steps."""
+    g = ball.gravity
+    v = math.sqrt(dx_max ** 2 + 2 * g * h_max)
+    t = (dx_max + v) / g + max(ball.restitutions) * v / g
+    return int(math.ceil(t / dt)) + 4
+
+
+@pytree_dataclass
+class SwitchTask:
+    """Subtask M_{start -> target} (0-based surfaces) as an M-learning task (module doc)."""
+
+    ball: MultiSurfaceBall
+    edges: jnp.ndarray
+    h_max: float
+    dt: float
+    start: int = 1
+    target: int = 2
+    horizon: int = static_field(1)
+    max_steps: int = static_field(100)
+    transition: str = static_field("integrator")
+    n_uniforms: int = static_field(1)
+
+    def __post_init__(self):
+        if self.transition not in TRANSITIONS:
+            raise ValueError(f"transition must be one of {TRANSITIONS}, got "
+                             f"{self.transition!r}")
+
+    @property
+    def n_heights(self) -> int:
+        return int(np.shape(self.edges)[0]) - 1
+
+    @property
+    def n_surfaces(self) -> int:
+        return self.ball.n_surfaces
+
+    @property
+    def n_cells(self) -> int:
+        return self.horizon * self.n_surfaces * self.n_heights
+
+    @property
+    def n_actions(self) -> int:
+        return 2 * self.ball.max_shift + 1
+
+    @property
+    def n_goal(self) -> int:
+        return self.n_heights
+
+    def height_cell(self, h):
+        inner = jnp.asarray(self.edges)[1:-1].astype(jnp.asarray(h).dtype)
+        return jnp.sum(h >= inner).astype(jnp.int32)
+
+    def _flight(self, h, surface):
+        if self.transition == "closed_form":  # the oracle, for fast tests only
+            return self.ball.next_apex_height(h, surface)
+        return flight(self.ball, jnp.stack([h, jnp.zeros_like(h)]), surface, self.dt,
+                      self.max_steps)
+
+    def sample(self, u):
+        h = jnp.maximum(u[0] * self.h_max, 1e-6 * self.h_max)
+        s = jnp.asarray(self.start, jnp.int32)
+        return (h, s, jnp.asarray(0, jnp.int32), self._flight(h, s))
+
+    def cell(self, x):
+        h, s, k, _ = x
+        return (k * self.n_surfaces + s) * self.n_heights + self.height_cell(h)
+
+    def allowed(self, x):
+        _, s, _, h_next = x
+        inside = jnp.isfinite(h_next) & (h_next < self.h_max)
+        return self.ball.allowed_shifts(h_next, s) & inside
+
+    def step(self, x, a):
+        _, s, k, h_next = x
+        s2 = (s + a - self.ball.max_shift).astype(jnp.int32)
+        goal = s2 == self.target
+        wait = (~goal) & (k + 1 < self.horizon)
+        if self.horizon > 1:
+            h_after = self._flight(h_next, s2)
+        else:  # nothing follows the only decision: skip the flight
+            h_after = jnp.full_like(h_next, jnp.inf)
+        status = jnp.where(goal, GOAL, jnp.where(wait, RUNNING, FAIL)).astype(jnp.int32)
+        x2 = (h_next, s2, (k + 1).astype(jnp.int32), h_after)
+        return x2, status, self.height_cell(h_next)
+
+    def entry_cells(self) -> np.ndarray:
+        """Bool mask (n_cells,): the subtask's start states (k = 0, S = start)."""
+        mask = np.zeros(self.n_cells, bool)
+        s = int(self.start)
+        mask[s * self.n_heights:(s + 1) * self.n_heights] = True
+        return mask
+
+    def goal_map_to(self, nxt: SwitchTask) -> np.ndarray:
+        """Goal cell c (post-switch, height cell c on ``target``) -> entry cell of ``nxt``
+        (k = 0, S = target, cell c); requires nxt.start == target and the same grid."""
+        if int(nxt.start) != int(self.target) or nxt.n_heights != self.n_heights:
+            raise ValueError("the next subtask must start on this subtask's target surface, "
+                             "on the same height grid")
+        return int(self.target) * self.n_heights + np.arange(self.n_heights)
+
+
+@dataclass(frozen=True)
+class MultiSurfaceSetup:
+    """Everything that fixes the learned tables (the cache key of ``jaxbasin connect``).
+
+    Defaults: the thesis's ε = (0.8, 1, 1/0.8), L = (3, 6); ours: window h_max = 10 (the
+    range of the thesis's figures), 256 height cells, g = 9.81, integrator step 0.05 s
+    (ballistic flight is a quadratic, which RK4 and the event location reproduce exactly, so
+    a large step loses nothing), 16384 episodes per subtask in batches of 4096."""
+
+    restitutions: tuple[float, ...] = (0.8, 1.0, 1.25)
+    levels: tuple[float, float] = (3.0, 6.0)
+    law: str = "velocity"
+    n_cells: int = 256
+    h_max: float = 10.0
+    horizon: int = 1
+    episodes: int = 16384
+    batch: int = 4096
+    seed: int = 0
+    dt: float = 0.05
+    gravity: float = 9.81
+    transition: str = "integrator"
+
+    def __post_init__(self):
+        height_ratio(1.0, self.law)
+        if self.transition not in TRANSITIONS:
+            raise ValueError(f"transition must be one of {TRANSITIONS}, got "
+                             f"{self.transition!r}")
+        if len(self.restitutions) != 3:
+            raise ValueError(f"the multi-surface ball has 3 surfaces: give 3 restitutions, got "
+                             f"{len(self.restitutions)}")
+        for e in self.restitutions:
+            check_range("restitution", e, 0.0, 10.0, low_open=True)
+        if len(self.levels) != 2 or not 0 < self.levels[0] <= self.levels[1]:
+            raise ValueError(f"levels must be L1,L2 with 0 < L1 <= L2, got {self.levels}")
+        check_range("h_max", self.h_max, 0.0, 1e6, low_open=True)
+        if self.levels[1] >= self.h_max:
+            raise ValueError(f"L2 = {self.levels[1]} must lie below the window h_max = "
+                             f"{self.h_max}")
+        for name in ("n_cells", "horizon", "episodes", "batch"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        check_range("dt", self.dt, 0.0, 1.0, low_open=True)
+
+    def as_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(self).items()}
+
+    @property
+    def ball(self) -> MultiSurfaceBall:
+        return effective_ball(self.restitutions, self.levels, self.law, self.gravity)
+
+    @property
+    def edges(self) -> np.ndarray:
+        return np.asarray(uniform_grid([0.0], [self.h_max], [self.n_cells]).edges[0])
+
+    def task(self, start: int, target: int) -> SwitchTask:
+        """Subtask M_{start+1 -> target+1} (arguments 0-based)."""
+        ball = self.ball
+        return SwitchTask(ball, jnp.asarray(self.edges, jnp.float32), float(self.h_max),
+                          float(self.dt), start=jnp.asarray(start, jnp.int32),
+                          target=jnp.asarray(target, jnp.int32),
+                          horizon=self.horizon, transition=self.transition,
+                          max_steps=max_flight_steps(ball, self.h_max, self.dt))
+
+    def mconfig(self) -> MConfig:
+        return MConfig(horizon=self.horizon, batch=min(self.batch, self.episodes))
+
+
+def parse_sequence(sequence, cyclic: bool) -> list[tuple[int, int]]:
+    """Surfaces 1..3 (1-based, as in the thesis) -> 0-based subtasks (i, j). A cyclic
+    sequence must end where it starts (2,3,1,2)."""
+    seq = [int(s) for s in sequence]
+    if len(seq) < 2:
+        raise ValueError(f"a sequence needs at least two surfaces, got {seq}")
+    bad = [s for s in seq if not 1 <= s <= 3]
+    if bad:
+        raise ValueError(f"surfaces are numbered 1..3, got {bad} in {seq}")
+    if cyclic and seq[0] != seq[-1]:
+        raise ValueError(f"a cyclic sequence must end on the surface it starts from (e.g. "
+                         f"2,3,1,2), got {seq}")
+    return [(a - 1, b - 1) for a, b in zip(seq[:-1], seq[1:], strict=True)]
+
+
+def learn_subtask(setup: MultiSurfaceSetup, start: int, target: int) -> MResult:
+    """M-table of M_{start -> target} (0-based) by batched simulation; seed per subtask."""
+    seed = setup.seed * 9 + start * 3 + target
+    return learn_mtable(setup.task(start, target), setup.mconfig(), setup.episodes, seed=seed)
+
+
+def connect(setup: MultiSurfaceSetup, pairs, tables: dict, cyclic: bool) -> dict:
+    """Connectivity of the subtasks ``pairs`` [(i, j)] (0-based) from learned tables
+    (dict (i, j) -> (n_cells, A, W) uint32). Returns the verdict and per subtask the
+    minimum switch heights (lower edge of the lowest goal cell; None if empty) of G (the
+    disconnected case) and G^red (connected), and the basin sizes over the entry cells."""
+    tasks = [setup.task(i, j) for i, j in pairs]
+    subs = [Subtask(np.asarray(tables[p], np.uint32), t.n_goal, name=f"M{p[0]+1}->{p[1]+1}")
+            for p, t in zip(pairs, tasks, strict=True)]
+    n = len(pairs)
+    maps = [tasks[k].goal_map_to(tasks[(k + 1) % n]) for k in range(n if cyclic else n - 1)]
+    res: ConnectivityResult = check(subs, maps, cyclic=cyclic)
+    edges = setup.edges
+    rows = []
+    for k, (i, j) in enumerate(pairs):
+        entry = tasks[k].entry_cells()
+        g, gr = res.goal[k], res.goal_red[k]
+        rows.append({
+            "from": i + 1, "to": j + 1,
+            "min_switch_height": float(edges[np.flatnonzero(gr)[0]]) if gr.any() else None,
+            "min_switch_height_disconnected":
+                float(edges[np.flatnonzero(g)[0]]) if g.any() else None,
+            "goal_cells": int(g.sum()), "reduced_goal_cells": int(gr.sum()),
+            "basin_cells": int((res.basin[k] & entry).sum()),
+            "reduced_basin_cells": int((res.basin_red[k] & entry).sum()),
+        })
+    return {"possible": res.possible, "passes": res.passes, "simple": res.simple,
+            "cyclic": bool(cyclic), "subtasks": rows, "result": res, "tasks": tasks}
+
+
+def mtable_bytes(n_cells_per_axis: int = 256, horizon: int = 1, n_surfaces: int = 3,
+                 n_actions: int = 5) -> int:
+    """Bytes of one subtask's M-table: (horizon · surfaces · n) cells × actions ×
+    ceil(n / 32) words × 4 bytes, for n height cells (the goal cells)."""
+    n = n_cells_per_axis
+    return bitset.nbytes(horizon * n_surfaces * n, n_actions, n)
+
+
+# ---- analytic oracle (tests and drawn boundaries only; never the implementation) ----------
+
+
+def analytic_switch_intervals(restitutions, levels, pairs, cyclic: bool, law: str,
+                              h_max: float, max_passes: int = 10_000) -> dict:
+    """Exact sets of switch heights for ``horizon = 1`` (0-based pairs), as intervals [lo, hi).
+
+    Subtask n from surface a to b: a start apex h in (0, h_max) on a flies to r_a h
+    (r = ε² or ε), where the switch needs r_a h >= L(|b - a|) (L(0) = 0, L(1) = L1,
+    L(2) = L2) and r_a h < h_max (window): G_n = [L_n, min(1, r_a) h_max). Handing over at
+    height h' on b, the next subtask switches at r_b h', so
+    G^red_n = G_n ∩ G^red_{n+1} / r_b: lo_n = max(lo_n, lo_{n+1} / r_b),
+    hi_n = min(hi_n, hi_{n+1} / r_b); backward once (acyclic) or round the cycle to a fixed
+    point. Returns {"goal": [(lo, hi)], "reduced": [(lo, hi) or None], "possible": bool,
+    "ratios": [r_a]}."""
+    lv = (0.0, float(levels[0]), float(levels[1]))
+    r = [height_ratio(float(e), law) for e in restitutions]
+    goal = [(lv[abs(b - a)], min(1.0, r[a]) * h_max) for a, b in pairs]
+    red = list(goal)
+    n = len(pairs)
+
+    def sweep():
+        changed = False
+        for k in range(n - 1 if not cyclic else n, 0, -1):
+            k = k - 1
+            nxt = red[(k + 1) % n]
+            rb = r[pairs[k][1]]
+            lo = max(red[k][0], nxt[0] / rb)
+            hi = min(red[k][1], nxt[1] / rb)
+            if not lo < hi:
+                return None
+            if (lo, hi) != red[k]:
+                changed = True
+                red[k] = (lo, hi)
+        return changed
+
+    impossible = {"goal": goal, "reduced": [None] * n, "possible": False, "ratios": r}
+    if any(not lo < hi for lo, hi in goal):
+        return impossible
+    red = list(goal)
+    for _ in range(max_passes if cyclic else 1):
+        before = list(red)
+        for k in range(n - 1 if cyclic else n - 2, -1, -1):
+            nxt, rb = red[(k + 1) % n], r[pairs[k][1]]
+            lo, hi = max(red[k][0], nxt[0] / rb), min(red[k][1], nxt[1] / rb)
+            if not lo < hi:
+                return impossible
+            red[k] = (lo, hi)
+        if red == before:
+            break
+    return {"goal": goal, "reduced": red, "possible": True, "ratios": r}
+
+
+# ---- figure data ---------------------------------------------------------------------------
+
+
+def bouncing_ball_basins(eps_values=(0.8, 1.0, 1.25), goal_speed: float = 8.0,
+                         x_range=(0.0, 10.0), dx_range=(-15.0, 10.0), n=(80, 100),
+                         dt: float = 0.02, gravity: float = 9.81) -> dict:
+    """Fig. 6.5: B and G of the single bouncing ball for ε < 1, = 1, > 1.
+
+    G = {x = 0, x' > c} (c = ``goal_speed``; ours, the thesis gives none). B (by simulation,
+    ``BouncingBall`` + ``integrate_until_stop``): the states whose *next* impact rebounds
+    faster than c (status GOAL after exactly one event), so that for ε < 1 part of G lies
+    outside B (the thesis's point). Analytic boundary: energy height
+    E = x + x'² / (2g) > c² / (2 g ε²)."""
+    xs = np.linspace(*x_range, n[0] + 1)
+    xs = 0.5 * (xs[1:] + xs[:-1])  # cell centres: x > 0, no state on the floor
+    dxs = np.linspace(*dx_range, n[1] + 1)
+    dxs = 0.5 * (dxs[1:] + dxs[:-1])
+    X, DX = np.meshgrid(xs, dxs, indexing="ij")
+    pts = jnp.asarray(np.stack([X.ravel(), DX.ravel()], -1), jnp.float32)
+    steps = int(math.ceil((abs(dx_range[0]) + abs(dx_range[1]) + math.sqrt(
+        2 * gravity * x_range[1])) / gravity / dt)) + 4
+    out = {"x": xs, "dx": dxs, "goal_speed": goal_speed, "eps": list(eps_values),
+           "basin": [], "energy_threshold": []}
+
+    def one(ball, p):
+        st = integrate_until_stop(ball, initial_state(p), 0.0, dt, steps)
+        return (st.status == GOAL) & (st.events == 1)
+
+    run = jax.jit(jax.vmap(one, in_axes=(None, 0)))  # ε is a leaf: one compilation
+    for eps in eps_values:
+        ball = BouncingBall(restitution=eps, goal_speed=goal_speed, gravity=gravity)
+        out["basin"].append(np.asarray(run(ball, pts)).reshape(X.shape))
+        out["energy_threshold"].append(goal_speed ** 2 / (2 * gravity * eps ** 2))
+    return out
+
+
+def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
+                      dx_range=(-15.0, 15.0)) -> dict:
+    """Fig. 6.12 / 6.13: per subtask, the (x, x') states over the start surface from which the
+    switch at the next apex succeeds, disconnected (goal G) and connected (G^red).
+
+    Learned: a state is in the basin if its next apex (integrator) falls in a goal cell of
+    the learned G (resp. G^red); analytic (horizon 1): the next apex is E = x + x'² / (2g)
+    when rising and r_S E after the bounce when falling, inside the oracle's interval.
+    ``connected`` is the output of ``connect``."""
+    ball = setup.ball
+    xs = np.linspace(0.0, setup.h_max, n[0] + 1)
+    xs = 0.5 * (xs[1:] + xs[:-1])
+    dxs = np.linspace(*dx_range, n[1] + 1)
+    dxs = 0.5 * (dxs[1:] + dxs[:-1])
+    X, DX = np.meshgrid(xs, dxs, indexing="ij")
+    pts = jnp.asarray(np.stack([X.ravel(), DX.ravel()], -1), jnp.float32)
+    steps = max_flight_steps(ball, setup.h_max, setup.dt, dx_max=max(map(abs, dx_range)))
+    res = connected["result"]
+    pairs = [(r["from"] - 1, r["to"] - 1) for r in connected["subtasks"]]
+    oracle = analytic_switch_intervals(setup.restitutions, setup.levels, pairs,
+                                       connected["cyclic"], setup.law, setup.h_max)
+    edges = setup.edges
+    rows = []
+    for k, (i, j) in enumerate(pairs):
+        surf = jnp.full((pts.shape[0],), i, jnp.int32)
+        apex = np.asarray(flight_batch(ball, pts, surf, setup.dt, steps)).reshape(X.shape)
+        inside = np.isfinite(apex) & (apex < setup.h_max)
+        cell = np.clip(np.searchsorted(edges, np.where(inside, apex, 0.0), side="right") - 1,
+                       0, setup.n_cells - 1)
+        learned = [inside & res.goal[k][cell], inside & res.goal_red[k][cell]]
+        r_i = height_ratio(setup.restitutions[i], setup.law)
+        energy = X + DX ** 2 / (2 * setup.gravity)
+        next_apex = np.where(DX > 0, energy, r_i * energy)
+        analytic = []
+        for iv in (oracle["goal"][k], oracle["reduced"][k]):
+            analytic.append(np.zeros_like(X, bool) if iv is None else
+                            (next_apex >= iv[0]) & (next_apex < iv[1]))
+        rows.append({"from": i + 1, "to": j + 1, "learned": learned, "analytic": analytic,
+                     "intervals": [oracle["goal"][k], oracle["reduced"][k]], "ratio": r_i})
+    return {"x": xs, "dx": dxs, "subtasks": rows, "gravity": setup.gravity, "law": setup.law}
+
+
+__all__ = [
+    "LAWS", "MultiSurfaceSetup", "SwitchTask", "analytic_switch_intervals",
+    "bouncing_ball_basins", "connect", "effective_ball", "flight", "height_ratio",
+    "learn_subtask", "mtable_bytes", "parse_sequence", "switch_basins_xdx",
+]
