@@ -116,12 +116,12 @@ def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
     rounds = max(1, -(-episodes // batch))
     episodes = rounds * batch
     rss0 = _peak_rss_mib()
-    warm = learn(setup.task, setup.cfg, episodes, seed=seed, rounds_per_chunk=rounds, **kw)
-    rates = []
+    warm = learn(setup.task, setup.cfg, episodes, seed=seed, **kw)
+    rates, slot_rates = [], []
     for r in range(repeats):
-        res = learn(setup.task, setup.cfg, episodes, seed=seed + 1 + r, rounds_per_chunk=rounds,
-                    **kw)
+        res = learn(setup.task, setup.cfg, episodes, seed=seed + 1 + r, **kw)
         rates.append(res.episodes_per_s)
+        slot_rates.append(res.steps * batch / res.seconds)
     eps = statistics.median(rates)
     system = setup.task.system
     substeps = int(getattr(system, "substeps", 1))
@@ -132,7 +132,8 @@ def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
         "runs_episodes_per_s": rates,
         "warmup_episodes_per_s": warm.episodes_per_s,
         "compile_seconds": warm.compile_seconds,
-        "substeps_per_s": eps * setup.cfg.horizon * substeps,
+        # decisions actually integrated (slot steps x batch; idle slots at the end included)
+        "substeps_per_s": statistics.median(slot_rates) * substeps,
         "peak_rss_delta_mib": max(0.0, _peak_rss_mib() - rss0),
         "table_mib": np.asarray(warm.q).nbytes / 2**20,
     }

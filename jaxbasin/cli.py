@@ -124,11 +124,11 @@ class Progress:
         self.total, self.eps, self.checkpoint = total, eps, checkpoint
         self.stream, self.quiet = stream, quiet
 
-    def __call__(self, q, done, seconds, curve):
+    def __call__(self, q, done, seconds, state):
         from jaxbasin.learn.qlearning import basin_size
 
         if self.checkpoint is not None:
-            self.checkpoint(q, done, curve)
+            self.checkpoint(state, done)
         if self.quiet:
             return
         frac = done / self.total
@@ -141,9 +141,11 @@ class Progress:
             self.stream.write("\n")
 
 
-def _save_checkpoint(out: Path, settings: dict, seed: int, q, done: int, curve) -> None:
+def _save_checkpoint(out: Path, settings: dict, seed: int, state: dict, done: int) -> None:
+    from jaxbasin.learn.qlearning import state_to_arrays
+
     tmp = out / "checkpoint.tmp.npz"
-    np.savez(tmp, q=np.asarray(q), curve=np.asarray(curve), episodes_done=done, seed=seed)
+    np.savez(tmp, **state_to_arrays(state))
     tmp.replace(out / "checkpoint.npz")
     (out / "checkpoint.json").write_text(json.dumps({"settings": settings, "seed": seed,
                                                      "episodes_done": done}, default=str))
@@ -157,8 +159,9 @@ def _load_checkpoint(out: Path, settings: dict, seed: int):
     if json.loads(json.dumps(settings, default=str)) != meta["settings"] or meta["seed"] != seed:
         raise ValueError(f"--resume: the checkpoint in {out} was made with other settings or "
                          "seed; use the same options (or another --out)")
-    data = np.load(path)
-    return data["q"], int(data["episodes_done"]), data["curve"]
+    from jaxbasin.learn.qlearning import state_from_arrays
+
+    return state_from_arrays(np.load(path))
 
 
 def cmd_learn(args) -> int:
@@ -180,14 +183,12 @@ def cmd_learn(args) -> int:
     out = Path(args.out or f"runs/{args.system}{'-passive' if args.passive else ''}")
     out.mkdir(parents=True, exist_ok=True)
     settings = {**setup.settings(), "episodes": episodes}
-    q0, start, curve0 = None, 0, None
-    if args.resume:
-        q0, start, curve0 = _load_checkpoint(out, settings, args.seed)
+    state = _load_checkpoint(out, settings, args.seed) if args.resume else None
     progress = Progress(episodes, setup.cfg.eps, quiet=args.json,
-                        checkpoint=lambda q, d, c: _save_checkpoint(out, settings, args.seed,
-                                                                    q, d, c))
-    result = learn(setup.task, setup.cfg, episodes, seed=args.seed, q=q0, start_episode=start,
-                   curve=curve0, on_chunk=progress, devices=args.devices)
+                        checkpoint=lambda st, d: _save_checkpoint(out, settings, args.seed,
+                                                                  st, d))
+    result = learn(setup.task, setup.cfg, episodes, seed=args.seed, state=state,
+                   on_chunk=progress, devices=args.devices)
     if result.interrupted:
         print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
               "keeps them: rerun with --resume to continue", file=sys.stderr)

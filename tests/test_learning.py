@@ -94,13 +94,25 @@ def test_colliding_episodes_in_one_batch():
 def test_same_seed_same_tables_and_resume_loses_nothing():
     task = gridworld_task()
     cfg = QConfig(batch=32, horizon=12, gamma=0.9)
-    full = learn(task, cfg, 320, seed=3, rounds_per_chunk=2)
-    again = learn(task, cfg, 320, seed=3, rounds_per_chunk=5)
+    full = learn(task, cfg, 320, seed=3, steps_per_chunk=16)
+    again = learn(task, cfg, 320, seed=3, steps_per_chunk=7)
     assert np.array_equal(full.q, again.q)  # chunking does not change the run
-    first = learn(task, cfg, 128, seed=3)
-    resumed = learn(task, cfg, 320, seed=3, q=first.q, start_episode=128, curve=first.curve)
+    assert full.episodes == 320 and len(full.curve) == 10  # one point per 32 episodes
+
+    class Stop(Exception):
+        pass
+
+    def interrupt_after_two(q, done, seconds, state):  # a Ctrl-C after two chunks
+        interrupt_after_two.calls += 1
+        if interrupt_after_two.calls == 2:
+            raise KeyboardInterrupt
+
+    interrupt_after_two.calls = 0
+    first = learn(task, cfg, 320, seed=3, steps_per_chunk=16, on_chunk=interrupt_after_two)
+    assert first.interrupted and 0 < first.episodes < 320
+    resumed = learn(task, cfg, 320, seed=3, steps_per_chunk=16, state=first.state)
     assert np.array_equal(full.q, resumed.q)
-    assert len(resumed.curve) == len(full.curve) == 10
+    np.testing.assert_allclose(resumed.curve, full.curve, rtol=1e-6)
     other = learn(task, cfg, 320, seed=4)
     assert not np.array_equal(full.q, other.q)
 
@@ -220,7 +232,9 @@ def test_heuristic_seeding_matches_sequential_and_helps():
     cfg = QConfig(batch=1, horizon=12, gamma=0.9, seed_episodes=20, explore=0.3)
     batched = learn(task, cfg, 40, seed=2).q
     assert np.array_equal(batched, sequential_q_learning(task, cfg, 40, seed=2))
-    # 20 seeded episodes reach the goal every time: more cells credited than without.
-    plain = learn(task, dataclasses.replace(cfg, seed_episodes=0), 20, seed=2).q
-    seeded = learn(task, cfg, 20, seed=2).q
-    assert (seeded[0].max(-1) > cfg.eps).sum() > (plain[0].max(-1) > cfg.eps).sum()
+    # The heuristic walks shortest paths: each of the 20 seeded episodes earns the reward
+    # (the curve has one point per episode at batch 1); later ones explore and may not.
+    curve = learn(task, cfg, 40, seed=2).curve
+    assert np.all(curve[:20] == cfg.reward)
+    plain = learn(task, dataclasses.replace(cfg, seed_episodes=0), 40, seed=2).curve
+    assert not np.all(plain[:20] == cfg.reward)

@@ -11,17 +11,21 @@ and the basin estimate is B = {s : max_a Q(s, a) > eps} (Conjecture 5.1,
 γ^k r; the configuration refuses settings where a reward one horizon away would fall below
 ``eps``.
 
-Batching. ``batch`` episodes advance together: each decision of every episode is simulated
-by one vmapped ``decision_step``, inside a ``lax.scan`` over the horizon, inside one ``jit``.
-All episodes read the table as it was at the start of the decision, then all their updates
-are applied at once. **Duplicate rule**: when several episodes update the same (s, a) in the
-same decision, the entry moves by α times the *mean* of their TD errors (a segment sum of the
-errors divided by a segment count, both scatter-adds). With ``batch = 1`` this is exactly
-sequential Q-learning (tested against ``jaxbasin.learn.sequential``).
+Batching. ``batch`` *slots* advance together, one decision per step: each decision of every
+slot's episode is simulated by one vmapped ``decision_step`` inside a compiled loop. A slot
+whose episode ends (goal, fail, or ``horizon`` decisions) starts the next unstarted episode
+at the next step, so no work is spent integrating finished episodes (a compass-walker
+episode lasts 3.5 of its 10 decisions on average). New episodes are handed to the ending
+slots in slot order (a prefix sum), so which episode runs where is fixed by the batch size
+alone. All slots read the table as it was at the start of the step, then all their updates
+are applied at once. **Duplicate rule**: when several slots update the same (s, a) in the
+same step, the entry moves by α times the *mean* of their TD errors, summed in a fixed order
+(``apply_updates``). With ``batch = 1`` this is exactly sequential Q-learning (tested
+against ``jaxbasin.learn.sequential``).
 
-Randomness. Every episode draws its start and its exploration from
-``fold_in(key, episode_id)``, so an episode does the same thing whatever batch or device it
-runs in.
+Randomness. Every random number is a counter-based hash of (run seed, episode id, stream):
+an episode's start and its exploration at decision t do not depend on the slot or device it
+runs in, and cost a few integer operations instead of a threefry key per episode.
 
 Several tables (one per reward scheme, §5.1.1) can learn from the same transitions: table k
 is rewarded when the episode ends with a status in ``reward_schemes[k]`` (e.g. one table for
@@ -45,7 +49,7 @@ from jaxbasin.learn.grid import Grid
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import IntegratorSettings, SimState, initial_state
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING, check_range
+from jaxbasin.systems.base import GOAL, RUNNING, check_range
 
 
 @pytree_dataclass
@@ -129,16 +133,43 @@ def init_tables(key, cfg: QConfig, n_cells: int, n_actions: int):
     return jax.random.uniform(key, shape, jnp.float32, 0.0, cfg.init_max)
 
 
-def episode_randomness(key, episode_id, n_uniforms: int, horizon: int, n_actions: int):
-    """Per-episode random numbers: start uniforms (n_uniforms,), exploration uniforms
-    (horizon,), random actions (horizon,). Depends only on ``key`` and ``episode_id``."""
-    k = jax.random.fold_in(key, episode_id)
-    k_start, k_explore, k_action = jax.random.split(k, 3)
-    return (
-        jax.random.uniform(k_start, (n_uniforms,)),
-        jax.random.uniform(k_explore, (horizon,)),
-        jax.random.randint(k_action, (horizon,), 0, n_actions, dtype=jnp.int32),
-    )
+def _mix32(x):
+    """A bijective 32-bit integer hash (lowbias32, C. Wellons)."""
+    x = x ^ (x >> 16)
+    x = x * jnp.uint32(0x7FEB352D)
+    x = x ^ (x >> 15)
+    x = x * jnp.uint32(0x846CA68B)
+    return x ^ (x >> 16)
+
+
+def stream_uniform(seed, episode, stream):
+    """Uniform [0, 1) float32 for (run seed, episode id, stream index): a counter-based
+    hash, so any episode's numbers can be computed anywhere, in any order."""
+    e = jnp.asarray(episode).astype(jnp.uint32)
+    h = _mix32(_mix32(jnp.asarray(seed, jnp.uint32) ^ _mix32(e * jnp.uint32(0x9E3779B9)))
+               + jnp.asarray(stream).astype(jnp.uint32))
+    return (h >> 8).astype(jnp.float32) * jnp.float32(1.0 / (1 << 24))
+
+
+def episode_randomness(seed, episode_id, n_uniforms: int, horizon: int, n_actions: int):
+    """An episode's random numbers: start uniforms (n_uniforms,), exploration uniforms
+    (horizon,), random actions (horizon,). Streams: t for exploration at decision t,
+    horizon + t for the random action, 2 horizon + i for the start."""
+    t = jnp.arange(horizon)
+    explore = stream_uniform(seed, episode_id, t)
+    action = _uniform_action(stream_uniform(seed, episode_id, horizon + t), n_actions)
+    start = stream_uniform(seed, episode_id, 2 * horizon + jnp.arange(n_uniforms))
+    return start, explore, action
+
+
+def _uniform_action(u, n_actions: int):
+    return jnp.minimum((u * n_actions).astype(jnp.int32), n_actions - 1)
+
+
+def run_keys(seed: int):
+    """The table-initialisation key and the 32-bit stream seed of a run with ``seed``."""
+    key_init, key_run = jax.random.split(jax.random.PRNGKey(seed))
+    return key_init, jax.random.bits(key_run, (), jnp.uint32)
 
 
 def apply_updates(q, flat, delta, active, alpha):
@@ -197,65 +228,127 @@ def batch_sharding(devices: int):
     return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
 
 
-def run_batch(task: Task, cfg: QConfig, q, key, first_episode, total_episodes, sharding=None):
-    """Learn from episodes ``first_episode .. first_episode + batch - 1`` (those at or past
-    ``total_episodes`` are inactive). Returns (q, returns of table 0 per episode (B,)).
+@pytree_dataclass
+class Slots:
+    """The episodes in flight: one per slot (arrays of shape (batch,)).
 
-    With ``sharding`` (from ``batch_sharding``) the episodes are split across devices; the
-    table stays replicated and every device applies the same, order-fixed update
-    (``apply_updates``), so the tables equal those of a one-device run bit for bit."""
-    n_actions = task.n_actions
-    ids = first_episode + jnp.arange(cfg.batch, dtype=jnp.int32)
+    state: the slot's current ``SimState``; episode: its episode id (-1: idle, no episodes
+    left); t: decisions taken in that episode; ret: return so far (table 0); next_episode:
+    the first episode not yet started; finished: episodes ended so far."""
+
+    state: SimState
+    episode: jax.Array
+    t: jax.Array
+    ret: jax.Array
+    next_episode: jax.Array
+    finished: jax.Array
+
+
+def _constrain(slots: Slots, q, sharding):
+    """Pin the layout: per-slot arrays split along the batch, scalars and tables replicated
+    (so that a chunk's outputs can be fed to the next chunk unchanged)."""
+    if sharding is None:
+        return slots, q
+    replicated = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
+
+    def pin(x):
+        return jax.lax.with_sharding_constraint(x, sharding if x.ndim else replicated)
+
+    return jax.tree.map(pin, slots), jax.lax.with_sharding_constraint(q, replicated)
+
+
+def _start_states(task: Task, cfg: QConfig, seed, episode):
+    u = stream_uniform(seed, episode[:, None],
+                       2 * cfg.horizon + jnp.arange(task.sampler.n_uniforms)[None, :])
+    return jax.vmap(initial_state)(jax.vmap(task.sampler.sample)(u))
+
+
+def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sharding=None):
+    """Slots holding episodes first_episode, first_episode + 1, ... (idle past the total)."""
+    episode = first_episode + jnp.arange(cfg.batch, dtype=jnp.int32)
     if sharding is not None:
-        ids = jax.lax.with_sharding_constraint(ids, sharding)
-    valid = ids < total_episodes
-    u0, u_explore, a_random = jax.vmap(
-        lambda i: episode_randomness(key, i, task.sampler.n_uniforms, cfg.horizon, n_actions)
-    )(ids)
-    x0 = jax.vmap(task.sampler.sample)(u0)
-    st = jax.vmap(initial_state)(x0)
-    st = SimState(st.x, st.mode, jnp.where(valid, st.status, FAIL), st.t, st.events)
-    seeding = ids < cfg.seed_episodes
-
-    def decide(carry, t):
-        q, st = carry
-        s = task.grid.cell_index(st.x)
-        alive = st.status == RUNNING
-        greedy = jnp.argmax(q[0, s], axis=-1).astype(jnp.int32)
-        a = jnp.where(u_explore[:, t] < cfg.explore, a_random[:, t], greedy)
-        if task.seed_policy is not None and cfg.seed_episodes > 0:
-            a = jnp.where(seeding, jax.vmap(task.seed_policy)(st.x).astype(jnp.int32), a)
-        st2 = jax.vmap(lambda s_, a_: decision_step(task.system, s_, a_, task.settings))(st, a)
-        s2 = task.grid.cell_index(st2.x)
-        ended = st2.status != RUNNING
-        r = rewards_for(cfg, st2.status)
-        q_next = jnp.max(q[:, s2], axis=-1)
-        target = r + cfg.gamma * jnp.where(ended, 0.0, q_next)
-        delta = target - q[:, s, a]
-        q = apply_updates(q, s * n_actions + a, delta, alive, cfg.alpha)
-        return (q, st2), r[0] * alive
-
-    (q, _), rewards = jax.lax.scan(decide, (q, st), jnp.arange(cfg.horizon))
-    return q, rewards.sum(axis=0)
+        episode = jax.lax.with_sharding_constraint(episode, sharding)
+    episode = jnp.where(episode < total_episodes, episode, -1)
+    zeros = jnp.zeros((cfg.batch,), jnp.int32)
+    slots = Slots(_start_states(task, cfg, seed, jnp.maximum(episode, 0)), episode, zeros,
+                  jnp.zeros((cfg.batch,), jnp.float32),
+                  jnp.asarray(first_episode + cfg.batch, jnp.int32),
+                  jnp.asarray(first_episode, jnp.int32))
+    return _constrain(slots, jnp.zeros(()), sharding)[0]
 
 
-def _run_rounds(task, cfg, q, key, first_episode, total_episodes, rounds: int, sharding=None):
-    """``rounds`` consecutive batches in one compiled loop; returns q and the mean return of
-    each round (rounds,)."""
+def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes):
+    """One decision of every slot, the table update, and restarts of the ended slots.
 
-    def body(i, carry):
-        q, curve = carry
-        q, ret = run_batch(task, cfg, q, key, first_episode + i * cfg.batch, total_episodes,
-                           sharding)
-        n_valid = jnp.clip(total_episodes - (first_episode + i * cfg.batch), 0, cfg.batch)
-        curve = curve.at[i].set(jnp.sum(ret) / jnp.maximum(n_valid, 1))
-        return q, curve
+    Returns (q, slots, number of episodes that ended, sum of their returns)."""
+    n_actions = task.n_actions
+    st = slots.state
+    busy = slots.episode >= 0
+    alive = busy & (st.status == RUNNING)
+    s = task.grid.cell_index(st.x)
+    greedy = jnp.argmax(q[0, s], axis=-1).astype(jnp.int32)
+    explore = stream_uniform(seed, slots.episode, slots.t) < cfg.explore
+    random_action = _uniform_action(stream_uniform(seed, slots.episode, cfg.horizon + slots.t),
+                                    n_actions)
+    a = jnp.where(explore, random_action, greedy)
+    if task.seed_policy is not None and cfg.seed_episodes > 0:
+        seeding = slots.episode < cfg.seed_episodes
+        a = jnp.where(seeding, jax.vmap(task.seed_policy)(st.x).astype(jnp.int32), a)
+    st2 = jax.vmap(lambda s_, a_: decision_step(task.system, s_, a_, task.settings))(st, a)
+    s2 = task.grid.cell_index(st2.x)
+    stopped = st2.status != RUNNING
+    r = rewards_for(cfg, st2.status)
+    q_next = jnp.max(q[:, s2], axis=-1)
+    target = r + cfg.gamma * jnp.where(stopped, 0.0, q_next)
+    delta = target - q[:, s, a]
+    q = apply_updates(q, s * n_actions + a, delta, alive, cfg.alpha)
 
-    return jax.lax.fori_loop(0, rounds, body, (q, jnp.zeros((rounds,), jnp.float32)))
+    ret = slots.ret + jnp.where(alive, r[0], 0.0)
+    t = slots.t + alive.astype(jnp.int32)
+    ended = busy & (stopped | (t >= cfg.horizon))
+    rank = jnp.cumsum(ended.astype(jnp.int32)) - 1
+    new_episode = slots.next_episode + rank
+    restart = ended & (new_episode < total_episodes)
+    fresh = _start_states(task, cfg, seed, jnp.where(restart, new_episode, 0))
+    state = jax.tree.map(
+        lambda a_, b_: jnp.where(restart.reshape(restart.shape + (1,) * (a_.ndim - 1)), a_, b_),
+        fresh, st2)
+    n_ended = jnp.sum(ended.astype(jnp.int32))
+    slots = Slots(
+        state=state,
+        episode=jnp.where(restart, new_episode, jnp.where(ended, -1, slots.episode)),
+        t=jnp.where(ended, 0, t),
+        ret=jnp.where(ended, 0.0, ret),
+        next_episode=slots.next_episode + n_ended,
+        finished=slots.finished + n_ended,
+    )
+    return q, slots, n_ended, jnp.sum(jnp.where(ended, ret, 0.0))
+
+
+def _run_steps(task, cfg, q, slots, seed, total_episodes, steps: int, sharding=None):
+    """Up to ``steps`` learning steps in one compiled loop, stopping early once every
+    episode has finished. Returns q, slots, and per step the number of ended episodes and the
+    sum of their returns (steps,), and the number of steps taken."""
+
+    def cond(c):
+        i, _, slots, _, _ = c
+        return (i < steps) & (slots.finished < total_episodes)
+
+    def body(c):
+        i, q, slots, n, g = c
+        q, slots, n_i, g_i = learn_step(task, cfg, q, slots, seed, total_episodes)
+        return i + 1, q, slots, n.at[i].set(n_i), g.at[i].set(g_i)
+
+    init = (jnp.asarray(0, jnp.int32), q, slots, jnp.zeros((steps,), jnp.int32),
+            jnp.zeros((steps,), jnp.float32))
+    i, q, slots, n, g = jax.lax.while_loop(cond, body, init)
+    slots, q = _constrain(slots, q, sharding)
+    return q, slots, n, g, i
 
 
 # Not donating q: an interrupted call then leaves the previous chunk's tables intact.
-_run_rounds_jit = jax.jit(_run_rounds, static_argnames=("rounds", "sharding"))
+_run_steps_jit = jax.jit(_run_steps, static_argnames=("steps", "sharding"))
+_init_slots_jit = jax.jit(init_slots, static_argnames=("sharding",))
 
 
 def basin_size(q, eps) -> int:
@@ -265,7 +358,8 @@ def basin_size(q, eps) -> int:
 
 @dataclass
 class LearnResult:
-    """Outcome of ``learn``: tables, learning curve (mean return per batch), timings."""
+    """Outcome of ``learn``: tables, learning curve (mean return per ``batch`` consecutive
+    finished episodes), timings, and the state to resume from."""
 
     q: np.ndarray
     curve: np.ndarray
@@ -273,33 +367,72 @@ class LearnResult:
     seconds: float
     compile_seconds: float
     interrupted: bool = False
-    history: list = field(default_factory=list)
+    state: dict = field(default_factory=dict)
+    steps: int = 0  # learning steps taken in this call (each: one decision of every slot)
 
     @property
     def episodes_per_s(self) -> float:
         return self.episodes / self.seconds if self.seconds > 0 else float("nan")
 
 
-def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, q=None,
-          start_episode: int = 0, curve=None, rounds_per_chunk: int | None = None,
-          on_chunk: Callable | None = None, devices: int = 1) -> LearnResult:
+_SLOT_FIELDS = ("episode", "t", "ret", "next_episode", "finished")
+_STATE_FIELDS = ("x", "mode", "status", "t", "events")
+
+
+def state_to_arrays(state: dict) -> dict:
+    """A resumable ``LearnResult.state`` as flat named arrays (for ``np.savez``)."""
+    slots = state["slots"]
+    out = {"q": state["q"], "counts": state["counts"], "sums": state["sums"],
+           "episodes": np.asarray(state["episodes"])}
+    out.update({f"slot_{k}": np.asarray(getattr(slots, k)) for k in _SLOT_FIELDS})
+    out.update({f"sim_{k}": np.asarray(getattr(slots.state, k)) for k in _STATE_FIELDS})
+    return out
+
+
+def state_from_arrays(arrays) -> dict:
+    """Inverse of ``state_to_arrays``."""
+    sim = SimState(**{k: np.asarray(arrays[f"sim_{k}"]) for k in _STATE_FIELDS})
+    slots = Slots(state=sim, **{k: np.asarray(arrays[f"slot_{k}"]) for k in _SLOT_FIELDS})
+    return {"q": np.asarray(arrays["q"]), "slots": slots, "counts": np.asarray(arrays["counts"]),
+            "sums": np.asarray(arrays["sums"]), "episodes": int(arrays["episodes"])}
+
+
+def _bin_curve(counts, sums, batch: int) -> np.ndarray:
+    """Mean return per ``batch`` consecutive finished episodes (the last bin may be short)."""
+    ends = np.cumsum(counts)
+    total = int(ends[-1]) if len(ends) else 0
+    if total == 0:
+        return np.zeros(0, np.float32)
+    cum = np.concatenate([[0.0], np.cumsum(sums, dtype=np.float64)])
+    edges = np.append(np.arange(batch, total, batch), total)
+    # Episodes ending in the same step share that step's mean return.
+    step_of = np.searchsorted(ends, edges, side="left")
+    before = np.concatenate([[0], ends])[step_of]
+    frac = (edges - before) / np.maximum(np.asarray(counts)[step_of], 1)
+    at_edges = cum[step_of] + frac * np.asarray(sums)[step_of]
+    return (np.diff(np.concatenate([[0.0], at_edges])) / np.diff(np.concatenate([[0], edges]))
+            ).astype(np.float32)
+
+
+def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, state: dict | None = None,
+          steps_per_chunk: int | None = None, on_chunk: Callable | None = None,
+          devices: int = 1) -> LearnResult:
     """Run ``episodes`` episodes of batched Q-learning.
 
     Args:
       task, cfg: what and how to learn.
-      episodes: total episodes of the run (including ``start_episode`` already done).
-      seed: the run's seed; tables and episodes follow from it alone.
-      q: tables to continue from (resume), else fresh random tables from the seed.
-      start_episode: episodes already learned into ``q`` (resume).
-      curve: learning curve so far (resume).
-      rounds_per_chunk: batches per compiled call (progress and checkpoints come between).
-      on_chunk: ``on_chunk(q, episodes_done, seconds, curve)`` after each chunk, e.g. a
-        progress bar or a checkpoint writer.
-      devices: local devices to split each batch across (``batch`` must be divisible);
+      episodes: total episodes of the run.
+      seed: the run's seed; tables and episodes follow from it (and ``cfg.batch``) alone.
+      state: ``LearnResult.state`` of an earlier, interrupted call with the same arguments,
+        to continue it (resume); the result is the same as an uninterrupted run.
+      steps_per_chunk: decisions per compiled call (progress and checkpoints come between).
+      on_chunk: ``on_chunk(q, episodes_done, seconds, state)`` after each chunk, e.g. a
+        progress bar or a checkpoint writer (``state`` as in ``LearnResult.state``).
+      devices: local devices to split the slots across (``batch`` must be divisible);
         the tables are the same as with one device.
 
-    On KeyboardInterrupt the tables of the last finished chunk are returned with
-    ``interrupted=True`` (nothing learned in finished chunks is lost).
+    On KeyboardInterrupt the result of the last finished chunk is returned with
+    ``interrupted=True``; pass its ``state`` back to continue.
 
     Example::
 
@@ -307,58 +440,79 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, q=None,
                     BoxSampler(jnp.array([-2., -2.]), jnp.array([2., 2.])))
         result = learn(task, QConfig(batch=1024, horizon=20), 50_000)
     """
-    if not isinstance(episodes, int) or episodes < 1:
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    if start_episode > episodes:
-        raise ValueError(f"start_episode {start_episode} exceeds episodes {episodes}")
-    key = jax.random.PRNGKey(seed)
-    key_init, key_run = jax.random.split(key)
-    if q is None:
-        q = init_tables(key_init, cfg, task.grid.n_cells, task.n_actions)
+    key_init, seed32 = run_keys(seed)
     sharding = batch_sharding(devices)
     if cfg.batch % devices:
         raise ValueError(f"batch ({cfg.batch}) must be divisible by devices ({devices})")
-    q = jnp.asarray(q, jnp.float32)
+    if steps_per_chunk is None:  # about 2^21 slot-decisions per compiled call
+        steps_per_chunk = max(16, min(4096, (1 << 21) // cfg.batch))
+    expected = (cfg.n_tables, task.grid.n_cells, task.n_actions)
+    if state:
+        q = jnp.asarray(state["q"], jnp.float32)
+        slots = jax.tree.map(jnp.asarray, state["slots"])
+        counts, sums = list(state["counts"]), list(state["sums"])
+        if int(state["episodes"]) != episodes:
+            raise ValueError(f"the state to resume belongs to a run of {state['episodes']} "
+                             f"episodes, not {episodes}")
+    else:
+        q = init_tables(key_init, cfg, task.grid.n_cells, task.n_actions)
+        slots = None
+        counts, sums = [], []
+    if q.shape != expected:
+        raise ValueError(f"tables have shape {q.shape}, the task needs {expected}")
     if sharding is not None:
         replicated = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
         q = jax.device_put(q, replicated)
-        key_run = jax.device_put(key_run, replicated)
-    expected = (cfg.n_tables, task.grid.n_cells, task.n_actions)
-    if q.shape != expected:
-        raise ValueError(f"tables have shape {q.shape}, the task needs {expected}")
-    if rounds_per_chunk is None:  # about 2^20 episodes per compiled call
-        rounds_per_chunk = max(1, min(64, (1 << 20) // cfg.batch))
-    rounds_total = -(-(episodes - start_episode) // cfg.batch)
-    curve_parts = [np.asarray(curve, np.float32)] if curve is not None else []
-    done, seconds, compile_seconds = start_episode, 0.0, 0.0
+        seed32 = jax.device_put(seed32, replicated)
+    seconds, compile_seconds = 0.0, 0.0
+    if slots is None:
+        t0 = time.perf_counter()
+        slots = _init_slots_jit(task, cfg, seed32, 0, episodes, sharding)
+        compile_seconds += time.perf_counter() - t0
+    elif sharding is not None:
+        slots = jax.device_put(slots, jax.tree.map(lambda x: sharding if x.ndim else
+                                                   jax.sharding.NamedSharding(
+                                                       sharding.mesh,
+                                                       jax.sharding.PartitionSpec()), slots))
+    t0 = time.perf_counter()
+    compiled = _run_steps_jit.lower(task, cfg, q, slots, seed32, episodes,
+                                    steps=steps_per_chunk, sharding=sharding).compile()
+    compile_seconds += time.perf_counter() - t0
+
+    def snapshot(q, slots):
+        return {"q": np.asarray(q), "slots": jax.tree.map(np.asarray, slots),
+                "counts": np.asarray(counts, np.int64), "sums": np.asarray(sums, np.float64),
+                "episodes": episodes}
+
     interrupted = False
-    first = True
+    steps = 0
+    done = int(slots.finished)
     try:
         while done < episodes:
-            rounds = min(rounds_per_chunk, -(-(episodes - done) // cfg.batch))
             t0 = time.perf_counter()
-            if first or rounds != rounds_per_chunk:
-                # Compile (and time it separately) before the timed run.
-                compiled = _run_rounds_jit.lower(task, cfg, q, key_run, done, episodes,
-                                                 rounds=rounds, sharding=sharding).compile()
-                compile_seconds += time.perf_counter() - t0
-                t0 = time.perf_counter()
-                first = False
-            q, c = compiled(task, cfg, q, key_run, done, episodes)
-            q.block_until_ready()
+            q_new, slots_new, n, g, taken = compiled(task, cfg, q, slots, seed32, episodes)
+            q_new.block_until_ready()
             seconds += time.perf_counter() - t0
-            done = min(episodes, done + rounds * cfg.batch)
-            n_rounds_valid = min(rounds, rounds_total)
-            curve_parts.append(np.asarray(c)[:n_rounds_valid])
+            q, slots = q_new, slots_new
+            steps += int(taken)
+            n, g = np.asarray(n), np.asarray(g)
+            counts.extend(n.tolist())
+            sums.extend(g.tolist())
+            done = int(slots.finished)
             if on_chunk is not None:
-                on_chunk(q, done, seconds, np.concatenate(curve_parts))
+                on_chunk(q, done, seconds, snapshot(q, slots))
     except KeyboardInterrupt:
         interrupted = True
     return LearnResult(
         q=np.asarray(q),
-        curve=np.concatenate(curve_parts) if curve_parts else np.zeros(0, np.float32),
+        curve=_bin_curve(np.asarray(counts, np.int64), np.asarray(sums, np.float64),
+                         cfg.batch),
         episodes=done,
         seconds=seconds,
         compile_seconds=compile_seconds,
         interrupted=interrupted,
+        state=snapshot(q, slots),
+        steps=steps,
     )

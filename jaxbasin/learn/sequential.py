@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.learn.qlearning import QConfig, Task, episode_randomness, init_tables
+from jaxbasin.learn.qlearning import QConfig, Task, episode_randomness, init_tables, run_keys
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import initial_state
 from jaxbasin.systems.base import RUNNING
@@ -22,13 +22,13 @@ from jaxbasin.systems.base import RUNNING
 def sequential_q_learning(task: Task, cfg: QConfig, episodes: int, seed: int = 0) -> np.ndarray:
     """Tables (n_tables, n_cells, n_actions) after ``episodes`` sequential episodes, with the
     same seed semantics as ``jaxbasin.learn.learn`` (so batch = 1 must agree exactly)."""
-    key_init, key_run = jax.random.split(jax.random.PRNGKey(seed))
+    key_init, seed32 = run_keys(seed)
     n_actions = task.n_actions
     q = np.array(init_tables(key_init, cfg, task.grid.n_cells, n_actions), np.float32)
     step = jax.jit(lambda st, a: decision_step(task.system, st, a, task.settings))
     cell = jax.jit(task.grid.cell_index)
     start = jax.jit(lambda u: initial_state(task.sampler.sample(u)))
-    draw = jax.jit(lambda i: episode_randomness(key_run, i, task.sampler.n_uniforms,
+    draw = jax.jit(lambda i: episode_randomness(seed32, i, task.sampler.n_uniforms,
                                                 cfg.horizon, n_actions))
     alpha, gamma = np.float32(cfg.alpha), np.float32(cfg.gamma)
     schemes = [set(s) for s in cfg.reward_schemes]
