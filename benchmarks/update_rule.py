@@ -39,18 +39,19 @@ def main():
     compiled = {}
     for name, fn in variants.items():
         ql.apply_updates = fn
-        f = jax.jit(ql._run_rounds, static_argnames=("rounds",))
+        f = jax.jit(ql._run_steps, static_argnames=("steps", "sharding"))
         q = ql.init_tables(jax.random.PRNGKey(0), setup.cfg, setup.task.grid.n_cells,
                            setup.task.n_actions)
-        rounds = args.episodes // setup.cfg.batch
-        compiled[name] = (f.lower(setup.task, setup.cfg, q, jax.random.PRNGKey(1), 0,
-                                  args.episodes, rounds=rounds).compile(), q)
+        seed = jnp.uint32(1)
+        slots = ql.init_slots(setup.task, setup.cfg, seed, 0, args.episodes)
+        steps = 4 * args.episodes // setup.cfg.batch  # enough for every episode to finish
+        compiled[name] = (f.lower(setup.task, setup.cfg, q, slots, seed, args.episodes,
+                                  steps=steps).compile(), q, slots, seed)
     best = {n: float("inf") for n in variants}
     for _ in range(args.repeats):
-        for name, (f, q) in compiled.items():
+        for name, (f, q, slots, seed) in compiled.items():
             t0 = time.perf_counter()
-            jax.block_until_ready(f(setup.task, setup.cfg, q, jax.random.PRNGKey(1), 0,
-                                    args.episodes))
+            jax.block_until_ready(f(setup.task, setup.cfg, q, slots, seed, args.episodes))
             best[name] = min(best[name], time.perf_counter() - t0)
     for name, t in best.items():
         print(f"{name:16s} {args.episodes / t:10,.0f} episodes/s  (grid {args.grid})")
