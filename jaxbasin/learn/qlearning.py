@@ -277,10 +277,16 @@ def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sh
     return _constrain(slots, jnp.zeros(()), sharding)[0]
 
 
-def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes):
+def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
+               axis_name: str | None = None):
     """One decision of every slot, the table update, and restarts of the ended slots.
 
-    Returns (q, slots, number of episodes that ended, sum of their returns)."""
+    Returns (q, slots, number of episodes that ended, sum of their returns).
+
+    Under ``shard_map`` with ``axis_name``, ``slots`` are this device's share (device d
+    holds slots d·B/D .. (d+1)·B/D - 1) and ``q`` a full replica: the writes of all devices
+    are gathered in slot order and every device applies the same update, and new episodes are
+    numbered by a prefix sum across devices, so the run is the one-device run exactly."""
     n_actions = task.n_actions
     st = slots.state
     busy = slots.episode >= 0
@@ -301,19 +307,31 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes):
     q_next = jnp.max(q[:, s2], axis=-1)
     target = r + cfg.gamma * jnp.where(stopped, 0.0, q_next)
     delta = target - q[:, s, a]
-    q = apply_updates(q, s * n_actions + a, delta, alive, cfg.alpha)
+    flat = s * n_actions + a
+    if axis_name is None:
+        q = apply_updates(q, flat, delta, alive, cfg.alpha)
+    else:
+        gather = lambda x, axis=0: jax.lax.all_gather(x, axis_name, axis=axis, tiled=True)  # noqa: E731
+        q = apply_updates(q, gather(flat), gather(delta, 1), gather(alive), cfg.alpha)
 
     ret = slots.ret + jnp.where(alive, r[0], 0.0)
     t = slots.t + alive.astype(jnp.int32)
     ended = busy & (stopped | (t >= cfg.horizon))
     rank = jnp.cumsum(ended.astype(jnp.int32)) - 1
+    n_ended = jnp.sum(ended.astype(jnp.int32))
+    ended_return = jnp.sum(jnp.where(ended, ret, 0.0))
+    if axis_name is not None:
+        per_device = jax.lax.all_gather(n_ended, axis_name)
+        me = jax.lax.axis_index(axis_name)
+        rank = rank + jnp.sum(jnp.where(jnp.arange(per_device.shape[0]) < me, per_device, 0))
+        n_ended = jnp.sum(per_device)
+        ended_return = jax.lax.psum(ended_return, axis_name)
     new_episode = slots.next_episode + rank
     restart = ended & (new_episode < total_episodes)
     fresh = _start_states(task, cfg, seed, jnp.where(restart, new_episode, 0))
     state = jax.tree.map(
         lambda a_, b_: jnp.where(restart.reshape(restart.shape + (1,) * (a_.ndim - 1)), a_, b_),
         fresh, st2)
-    n_ended = jnp.sum(ended.astype(jnp.int32))
     slots = Slots(
         state=state,
         episode=jnp.where(restart, new_episode, jnp.where(ended, -1, slots.episode)),
@@ -322,10 +340,26 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes):
         next_episode=slots.next_episode + n_ended,
         finished=slots.finished + n_ended,
     )
-    return q, slots, n_ended, jnp.sum(jnp.where(ended, ret, 0.0))
+    return q, slots, n_ended, ended_return
 
 
 def _run_steps(task, cfg, q, slots, seed, total_episodes, steps: int, sharding=None):
+    """``steps`` learning steps (see ``_run_steps_local``); with ``sharding`` the slots are
+    split across its devices by ``shard_map``, each device running its share."""
+    if sharding is None:
+        return _run_steps_local(task, cfg, q, slots, seed, total_episodes, steps)
+    P = jax.sharding.PartitionSpec
+    slot_spec = jax.tree.map(lambda x: P("batch") if x.ndim else P(), slots)
+    f = jax.shard_map(
+        lambda q, slots, seed, total: _run_steps_local(task, cfg, q, slots, seed, total, steps,
+                                                       axis_name="batch"),
+        mesh=sharding.mesh, in_specs=(P(), slot_spec, P(), P()),
+        out_specs=(P(), slot_spec, P(), P(), P()), check_vma=False)
+    return f(q, slots, seed, jnp.asarray(total_episodes, jnp.int32))
+
+
+def _run_steps_local(task, cfg, q, slots, seed, total_episodes, steps: int,
+                     axis_name: str | None = None):
     """Up to ``steps`` learning steps in one compiled loop, stopping early once every
     episode has finished. Returns q, slots, and per step the number of ended episodes and the
     sum of their returns (steps,), and the number of steps taken."""
@@ -336,13 +370,12 @@ def _run_steps(task, cfg, q, slots, seed, total_episodes, steps: int, sharding=N
 
     def body(c):
         i, q, slots, n, g = c
-        q, slots, n_i, g_i = learn_step(task, cfg, q, slots, seed, total_episodes)
+        q, slots, n_i, g_i = learn_step(task, cfg, q, slots, seed, total_episodes, axis_name)
         return i + 1, q, slots, n.at[i].set(n_i), g.at[i].set(g_i)
 
     init = (jnp.asarray(0, jnp.int32), q, slots, jnp.zeros((steps,), jnp.int32),
             jnp.zeros((steps,), jnp.float32))
     i, q, slots, n, g = jax.lax.while_loop(cond, body, init)
-    slots, q = _constrain(slots, q, sharding)
     return q, slots, n, g, i
 
 
