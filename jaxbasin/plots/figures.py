@@ -82,8 +82,10 @@ def plot_learning_curve(curve, batch: int, ax=None):
     ax.plot(x, curve)
     ax.set_xlabel("episodes")
     ax.set_ylabel("mean return per episode")
-    ax.set_title("learning curve (Fig. 5.7b)", fontsize=9)
+    ax.set_title("learning curve (Fig. 5.7b): mean return per batch of finished episodes",
+                 fontsize=9)
     ax.grid(alpha=0.3)
+    ax.figure.tight_layout()
     return ax.figure
 
 
