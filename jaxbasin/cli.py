@@ -172,6 +172,20 @@ def cmd_learn(args) -> int:
 
     if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes must be a positive integer, got {args.episodes}")
+    lead = True
+    if args.num_processes > 1 or args.coordinator:
+        from jaxbasin.learn.distributed import init_distributed
+
+        if not args.coordinator:
+            raise ValueError("--num-processes needs --coordinator HOST:PORT")
+        init_distributed(args.coordinator, args.num_processes, args.process_id)
+        import jax
+
+        lead = jax.process_index() == 0
+        if args.devices is None:
+            args.devices = len(jax.devices())
+    if args.devices is None:
+        args.devices = 1
     if args.batch is not None and args.batch < 1:
         raise ValueError(f"--batch must be a positive integer, got {args.batch}")
     setup = make_setup(args.system, grid=_parse_grid(args.grid, args.system),
@@ -184,11 +198,14 @@ def cmd_learn(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     settings = {**setup.settings(), "episodes": episodes}
     state = _load_checkpoint(out, settings, args.seed) if args.resume else None
-    progress = Progress(episodes, setup.cfg.eps, quiet=args.json,
-                        checkpoint=lambda st, d: _save_checkpoint(out, settings, args.seed,
-                                                                  st, d))
+    # In a multi-process run every process learns; process 0 alone reports and writes.
+    progress = Progress(episodes, setup.cfg.eps, quiet=args.json or not lead,
+                        checkpoint=(lambda st, d: _save_checkpoint(out, settings, args.seed,
+                                                                   st, d)) if lead else None)
     result = learn(setup.task, setup.cfg, episodes, seed=args.seed, state=state,
                    on_chunk=progress, devices=args.devices)
+    if not lead:
+        return 0
     if result.interrupted:
         print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
               "keeps them: rerun with --resume to continue", file=sys.stderr)
@@ -287,8 +304,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default runs/SYSTEM)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     p.add_argument("--no-pd", action="store_true", help="skip the PD comparison (Fig. 5.8)")
-    p.add_argument("--devices", type=int, default=1,
-                   help="split each batch across D local devices (CPU: one per core)")
+    p.add_argument("--devices", type=int, default=None,
+                   help="split the slots across D devices (CPU: one per core; default 1, or "
+                        "every device of every process with --num-processes)")
+    p.add_argument("--coordinator", help="HOST:PORT of process 0 (multi-process run)")
+    p.add_argument("--num-processes", type=int, default=1, help="processes in the run")
+    p.add_argument("--process-id", type=int, default=0, help="this process, 0..P-1")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.set_defaults(func=cmd_learn)
 
@@ -321,7 +342,7 @@ def use_host_devices(n: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "devices", 1) > 1:
+    if (getattr(args, "devices", 1) or 1) > 1 and getattr(args, "num_processes", 1) == 1:
         use_host_devices(args.devices)
     try:
         return int(args.func(args) or 0)

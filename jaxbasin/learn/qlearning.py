@@ -408,6 +408,24 @@ class LearnResult:
         return self.episodes / self.seconds if self.seconds > 0 else float("nan")
 
 
+def _to_global(x, sharding):
+    """A host value as an array with ``sharding``, also when the sharding spans devices of
+    several processes (``jax.distributed``): each process supplies its own shards."""
+    x = np.asarray(x)
+    return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
+
+
+def _to_host(x) -> np.ndarray:
+    """An array's value on the host of this process (gathered across processes if needed)."""
+    if getattr(x, "is_fully_addressable", True):
+        return np.asarray(x)
+    if x.sharding.is_fully_replicated:
+        return np.asarray(x.addressable_data(0))
+    from jax.experimental import multihost_utils
+
+    return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+
+
 _SLOT_FIELDS = ("episode", "t", "ret", "next_episode", "finished")
 _STATE_FIELDS = ("x", "mode", "status", "t", "events")
 
@@ -497,31 +515,29 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, state: dict | 
         raise ValueError(f"tables have shape {q.shape}, the task needs {expected}")
     if sharding is not None:
         replicated = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
-        q = jax.device_put(q, replicated)
-        seed32 = jax.device_put(seed32, replicated)
+        q = _to_global(q, replicated)
+        seed32 = _to_global(seed32, replicated)
     seconds, compile_seconds = 0.0, 0.0
     if slots is None:
         t0 = time.perf_counter()
         slots = _init_slots_jit(task, cfg, seed32, 0, episodes, sharding)
         compile_seconds += time.perf_counter() - t0
     elif sharding is not None:
-        slots = jax.device_put(slots, jax.tree.map(lambda x: sharding if x.ndim else
-                                                   jax.sharding.NamedSharding(
-                                                       sharding.mesh,
-                                                       jax.sharding.PartitionSpec()), slots))
+        slots = jax.tree.map(lambda x: _to_global(x, sharding if np.ndim(x) else replicated),
+                             slots)
     t0 = time.perf_counter()
     compiled = _run_steps_jit.lower(task, cfg, q, slots, seed32, episodes,
                                     steps=steps_per_chunk, sharding=sharding).compile()
     compile_seconds += time.perf_counter() - t0
 
     def snapshot(q, slots):
-        return {"q": np.asarray(q), "slots": jax.tree.map(np.asarray, slots),
+        return {"q": _to_host(q), "slots": jax.tree.map(_to_host, slots),
                 "counts": np.asarray(counts, np.int64), "sums": np.asarray(sums, np.float64),
                 "episodes": episodes}
 
     interrupted = False
     steps = 0
-    done = int(slots.finished)
+    done = int(_to_host(slots.finished))
     try:
         while done < episodes:
             t0 = time.perf_counter()
@@ -529,17 +545,17 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, state: dict | 
             q_new.block_until_ready()
             seconds += time.perf_counter() - t0
             q, slots = q_new, slots_new
-            steps += int(taken)
-            n, g = np.asarray(n), np.asarray(g)
+            steps += int(_to_host(taken))
+            n, g = _to_host(n), _to_host(g)
             counts.extend(n.tolist())
             sums.extend(g.tolist())
-            done = int(slots.finished)
+            done = int(_to_host(slots.finished))
             if on_chunk is not None:
                 on_chunk(q, done, seconds, snapshot(q, slots))
     except KeyboardInterrupt:
         interrupted = True
     return LearnResult(
-        q=np.asarray(q),
+        q=_to_host(q),
         curve=_bin_curve(np.asarray(counts, np.int64), np.asarray(sums, np.float64),
                          cfg.batch),
         episodes=done,
