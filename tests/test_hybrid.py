@@ -142,13 +142,13 @@ def test_dip_inside_one_step_is_detected():
     # g(t) = (t - 0.5)^2 - 0.01 on [0, 1]: roots 0.4 and 0.6; g(0), g(1) > 0.
     g = lambda t: (t - 0.5) ** 2 - 0.01  # noqa: E731
     dg = lambda t: 2 * (t - 0.5)  # noqa: E731
-    found, _, s = first_downward_root(g(0.0), dg(0.0), g(1.0), dg(1.0), 1.0)
+    found, s = first_downward_root(g(0.0), dg(0.0), g(1.0), dg(1.0), 1.0)
     assert bool(found)
     assert abs(float(s) - 0.4) < 1e-6  # the cubic model is exact for a quadratic
-    found, _, _ = first_downward_root(1.0, 0.0, 1.0, 0.0, 1.0)
+    found, _ = first_downward_root(1.0, 0.0, 1.0, 0.0, 1.0)
     assert not bool(found)
     # An upward crossing is not an event, a downward one after it is.
-    found, _, _ = first_downward_root(-1.0, 0.0, -1.0, 0.0, 1.0)
+    found, _ = first_downward_root(-1.0, 0.0, -1.0, 0.0, 1.0)
     assert not bool(found)
 
 

@@ -50,7 +50,8 @@ class SimState:
     """State of one trajectory.
 
     x: (n,) continuous state; mode: () int32 discrete mode; status: () int32 (RUNNING, GOAL,
-    FAIL, ZENO); t: () time since the start; events: () int32 number of events applied.
+    FAIL, ZENO, HALT: ``jaxbasin.systems.base``); t: () time since the start; events: () int32
+    number of events applied.
     """
 
     x: jax.Array
@@ -116,8 +117,7 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
     """First s in (0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
 
     Arguments are guard values and time derivatives at both ends of a step of size ``h``
-    (any matching shapes). Returns ``(found, s0, s)``: ``s0`` is the first (secant) estimate
-    in the bracket, ``s`` the refined root; both are meaningless where not found.
+    (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
     The cubic is split at its critical points into monotone pieces; the first piece that
     starts positive and ends non-positive holds the root, found by Newton steps kept inside
     the bracket (bisection when Newton leaves it).
@@ -159,7 +159,7 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
 
     plo, phi = p(lo), p(hi)
     denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
-    s0 = s = jnp.clip(lo + (hi - lo) * plo / denom, lo, hi)
+    s = jnp.clip(lo + (hi - lo) * plo / denom, lo, hi)
     for _ in range(iterations):
         ps = p(s)
         lo = jnp.where(ps > 0, s, lo)
@@ -168,7 +168,7 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
         newton = s - ps / jnp.where(slope == 0, 1.0, slope)
         inside = (newton >= lo) & (newton <= hi) & (slope != 0)
         s = jnp.where(inside, newton, 0.5 * (lo + hi))
-    return found, s0, s
+    return found, s
 
 
 def _detect(system, mode, x0, f0, x1, f1, h, iterations: int):
@@ -193,7 +193,7 @@ def _detect(system, mode, x0, f0, x1, f1, h, iterations: int):
     best_event = jnp.asarray(0, jnp.int32)
     best_s = jnp.asarray(jnp.inf, x0.dtype)
     for i in range(g0.shape[0]):
-        found, _, s = first_downward_root(g0[i], d0[i], g1[i], d1[i], h, iterations)
+        found, s = first_downward_root(g0[i], d0[i], g1[i], d1[i], h, iterations)
         ok = found & enabled[i] & (s < best_s)
         best_found = best_found | ok
         best_event = jnp.where(ok, i, best_event)
