@@ -244,17 +244,17 @@ class Slots:
     finished: jax.Array
 
 
-def _constrain(slots: Slots, q, sharding):
-    """Pin the layout: per-slot arrays split along the batch, scalars and tables replicated
-    (so that a chunk's outputs can be fed to the next chunk unchanged)."""
+def _pin_slots(slots: Slots, sharding) -> Slots:
+    """Pin the layout the chunks expect: per-slot arrays split along the batch, scalars
+    replicated."""
     if sharding is None:
-        return slots, q
+        return slots
     replicated = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
 
     def pin(x):
         return jax.lax.with_sharding_constraint(x, sharding if x.ndim else replicated)
 
-    return jax.tree.map(pin, slots), jax.lax.with_sharding_constraint(q, replicated)
+    return jax.tree.map(pin, slots)
 
 
 def _start_states(task: Task, cfg: QConfig, seed, episode):
@@ -274,7 +274,7 @@ def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sh
                   jnp.zeros((cfg.batch,), jnp.float32),
                   jnp.asarray(first_episode + cfg.batch, jnp.int32),
                   jnp.asarray(first_episode, jnp.int32))
-    return _constrain(slots, jnp.zeros(()), sharding)[0]
+    return _pin_slots(slots, sharding)
 
 
 def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
@@ -402,10 +402,13 @@ class LearnResult:
     interrupted: bool = False
     state: dict = field(default_factory=dict)
     steps: int = 0  # learning steps taken in this call (each: one decision of every slot)
+    episodes_this_call: int = 0  # episodes finished in this call (less than ``episodes`` when
+    # resumed)
 
     @property
     def episodes_per_s(self) -> float:
-        return self.episodes / self.seconds if self.seconds > 0 else float("nan")
+        """Episodes finished per second of learning in this call."""
+        return self.episodes_this_call / self.seconds if self.seconds > 0 else float("nan")
 
 
 def _to_global(x, sharding):
@@ -537,7 +540,7 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, state: dict | 
 
     interrupted = False
     steps = 0
-    done = int(_to_host(slots.finished))
+    done = done_at_start = int(_to_host(slots.finished))
     try:
         while done < episodes:
             t0 = time.perf_counter()
@@ -564,4 +567,5 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, state: dict | 
         interrupted=interrupted,
         state=snapshot(q, slots),
         steps=steps,
+        episodes_this_call=done - done_at_start,
     )
