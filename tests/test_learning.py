@@ -238,3 +238,33 @@ def test_heuristic_seeding_matches_sequential_and_helps():
     assert np.all(curve[:20] == cfg.reward)
     plain = learn(task, dataclasses.replace(cfg, seed_episodes=0), 40, seed=2).curve
     assert not np.all(plain[:20] == cfg.reward)
+
+
+def test_cli_ctrl_c_then_resume_equals_an_uninterrupted_run(tmp_path):
+    """SIGINT (Ctrl-C) mid-run keeps the last checkpoint; --resume finishes the run with the
+    tables an uninterrupted run gets."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "jaxbasin.cli", "learn", "cubic", "--episodes", "600000",
+           "--batch", "1024", "--out", str(out), "--seed", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.json").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the run finished before the interrupt arrived")
+    assert proc.returncode == 130 and "--resume" in err
+    done = json.loads((out / "checkpoint.json").read_text())["episodes_done"]
+    assert 0 < done < 600_000
+    resumed = subprocess.run(cmd + ["--resume", "--json"], capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    setup = cubic_setup(passive=False, batch=1024)
+    reference = learn(setup.task, setup.cfg, 600_000, seed=2).q
+    assert np.array_equal(np.load(out / "q.npz")["q"], reference)
