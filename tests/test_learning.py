@@ -55,7 +55,8 @@ def test_batch_of_one_equals_sequential_q_learning(which):
     assert np.any(batched > cfg.eps)  # the comparison covers learned entries, not only init
 
 
-def test_apply_updates_mean_rule_with_collisions():
+@pytest.mark.parametrize("rule", ["scatter", "sorted"])
+def test_apply_updates_mean_rule_with_collisions(rule):
     """Several episodes writing the same (s, a) move it by α × the mean of their TD errors;
     checked against a plain loop."""
     rng = np.random.default_rng(0)
@@ -64,7 +65,7 @@ def test_apply_updates_mean_rule_with_collisions():
     delta = rng.normal(size=(2, 8)).astype(np.float32)
     active = np.array([1, 1, 0, 1, 1, 1, 1, 1], bool)  # an inactive writer is ignored
     got = np.asarray(apply_updates(jnp.asarray(q), jnp.asarray(flat), jnp.asarray(delta),
-                                   jnp.asarray(active), 0.5))
+                                   jnp.asarray(active), 0.5, rule))
     want = q.reshape(2, -1).copy()
     for idx in np.unique(flat[active]):
         sel = (flat == idx) & active

@@ -19,7 +19,7 @@ episode lasts 3.5 of its 10 decisions on average). New episodes are handed to th
 slots in slot order (a prefix sum), so which episode runs where is fixed by the batch size
 alone. All slots read the table as it was at the start of the step, then all their updates
 are applied at once. **Duplicate rule**: when several slots update the same (s, a) in the
-same step, the entry moves by α times the *mean* of their TD errors, summed in a fixed order
+same step, the entry moves by α times the *mean* of their TD errors, summed in slot order
 (``apply_updates``). With ``batch = 1`` this is exactly sequential Q-learning (tested
 against ``jaxbasin.learn.sequential``).
 
@@ -67,6 +67,8 @@ class QConfig:
       batch: episodes advanced together (static).
       reward_schemes: per table, the end statuses that earn the reward (static).
       seed_episodes: how many leading episodes follow the heuristic policy (static).
+      update_rule: how colliding TD errors are summed, "scatter" or "sorted" (static; see
+        ``apply_updates``).
     """
 
     alpha: float = 0.5
@@ -79,8 +81,12 @@ class QConfig:
     batch: int = static_field(4096)
     reward_schemes: tuple[tuple[int, ...], ...] = static_field(((GOAL,),))
     seed_episodes: int = static_field(0)
+    update_rule: str = static_field("scatter")
 
     def __post_init__(self):
+        if self.update_rule not in UPDATE_RULES:
+            raise ValueError(f"update_rule must be one of {UPDATE_RULES}, got "
+                             f"{self.update_rule!r}")
         check_range("alpha", self.alpha, 0.0, 1.0, low_open=True)
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
         check_range("explore", self.explore, 0.0, 1.0)
@@ -172,11 +178,37 @@ def run_keys(seed: int):
     return key_init, jax.random.bits(key_run, (), jnp.uint32)
 
 
-def apply_updates(q, flat, delta, active, alpha):
-    """Move q (T, S, A) at flat indices s*A + a (B,) by α × the mean TD error (T, B) of the
-    active episodes writing each entry (the duplicate rule of the module docstring).
+UPDATE_RULES = ("scatter", "sorted")
 
-    The sums are formed in a fixed order that does not depend on how the batch is laid out:
+
+def apply_updates(q, flat, delta, active, alpha, rule: str = "scatter"):
+    """Move q (T, S, A) at flat indices s*A + a (B,) by α × the mean TD error (T, B) of the
+    active slots writing each entry (the duplicate rule of the module docstring).
+
+    ``rule`` says how the colliding errors are summed (the mean is the same up to rounding):
+    "scatter" (default) scatter-adds errors and counts; XLA's CPU scatter applies the writes
+    one after another in slot order, so the sums are the same on every run and, because
+    every device applies the same gathered writes, on any device split (tested). On
+    accelerators, where scatter-adds race, use "sorted", whose order is fixed by
+    construction; on this CPU it was 1.4× slower overall (``benchmarks/update_rule.py``).
+    """
+    if rule == "scatter":
+        return _apply_updates_scatter(q, flat, delta, active, alpha)
+    return _apply_updates_sorted(q, flat, delta, active, alpha)
+
+
+def _apply_updates_scatter(q, flat, delta, active, alpha):
+    n_tables, n_cells, n_actions = q.shape
+    w = active.astype(q.dtype)
+    counts = jnp.zeros((n_cells * n_actions,), q.dtype).at[flat].add(w)  # exact integers
+    c = counts[flat]
+    upd = alpha * delta * w / jnp.where(c > 0, c, 1.0)
+    return q.reshape(n_tables, -1).at[:, flat].add(upd).reshape(q.shape)
+
+
+def _apply_updates_sorted(q, flat, delta, active, alpha):
+    """The "sorted" rule. The sums are formed in a fixed order that does not depend on how
+    the batch is laid out:
     the writes are sorted by (entry, episode position) with a stable sort, summed per entry
     by a segmented ``associative_scan``, and each entry is written once. Scatter-adds of
     colliding floats would instead sum in an order the compiler and the device split choose,
@@ -309,10 +341,11 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     delta = target - q[:, s, a]
     flat = s * n_actions + a
     if axis_name is None:
-        q = apply_updates(q, flat, delta, alive, cfg.alpha)
+        q = apply_updates(q, flat, delta, alive, cfg.alpha, cfg.update_rule)
     else:
         gather = lambda x, axis=0: jax.lax.all_gather(x, axis_name, axis=axis, tiled=True)  # noqa: E731
-        q = apply_updates(q, gather(flat), gather(delta, 1), gather(alive), cfg.alpha)
+        q = apply_updates(q, gather(flat), gather(delta, 1), gather(alive), cfg.alpha,
+                          cfg.update_rule)
 
     ret = slots.ret + jnp.where(alive, r[0], 0.0)
     t = slots.t + alive.astype(jnp.int32)
