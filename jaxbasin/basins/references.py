@@ -34,7 +34,7 @@ import numpy as np
 from jaxbasin.pytree import pytree_dataclass
 from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
 from jaxbasin.systems.base import GOAL
-from jaxbasin.systems.compass_walker import CompassWalker
+from jaxbasin.systems.compass_walker import CompassWalker, slice_states
 from jaxbasin.systems.cubic import CubicLinear, controlled_basin_edge
 
 
@@ -72,10 +72,9 @@ def walker_passive_reference(walker: CompassWalker, theta, dtheta, h: float = 0.
     the passive walker reaches a heel strike before falling, by direct simulation with RK4
     steps of ``h`` τ (finer than learning's 0.078) for up to ``max_time`` τ."""
     passive = CompassWalker(slope=walker.slope, torques=(0.0,), lift_off=walker.lift_off)
-    th, dth = np.broadcast_arrays(np.asarray(theta), np.asarray(dtheta))
-    states = np.asarray(passive.slice_to_state(jnp.asarray(th.ravel(), jnp.float32),
-                                               jnp.asarray(dth.ravel(), jnp.float32)))
-    return _simulate_to_strike(passive, states, h, max_time).reshape(th.shape)
+    shape = np.broadcast_shapes(np.shape(theta), np.shape(dtheta))
+    states = slice_states(passive, theta, dtheta)
+    return _simulate_to_strike(passive, states, h, max_time).reshape(shape)
 
 
 @pytree_dataclass
@@ -115,7 +114,6 @@ def walker_pd_reference(walker: CompassWalker, gain: float, theta, dtheta, h: fl
     """Basin of the PD swing-leg controller with gain ``gain`` on slice points (θ, θ')."""
     system = PDSwingLegWalker(CompassWalker(slope=walker.slope, lift_off=walker.lift_off),
                               gain=gain)
-    th, dth = np.broadcast_arrays(np.asarray(theta), np.asarray(dtheta))
-    states = np.asarray(walker.slice_to_state(jnp.asarray(th.ravel(), jnp.float32),
-                                              jnp.asarray(dth.ravel(), jnp.float32)))
-    return _simulate_to_strike(system, states, h, max_time).reshape(th.shape)
+    shape = np.broadcast_shapes(np.shape(theta), np.shape(dtheta))
+    states = slice_states(walker, theta, dtheta)
+    return _simulate_to_strike(system, states, h, max_time).reshape(shape)

@@ -23,11 +23,17 @@ from jaxbasin.basins.references import (
     walker_passive_reference,
     walker_pd_reference,
 )
-from jaxbasin.learn.grid import THESIS_WALKER_COUNTS, thesis_walker_grid, uniform_grid
+from jaxbasin.learn.grid import (
+    THESIS_WALKER_COUNTS,
+    cell_centres,
+    thesis_walker_grid,
+    uniform_grid,
+)
 from jaxbasin.learn.qlearning import LearnResult, QConfig, Task, learn
 from jaxbasin.learn.sampling import BoxSampler, ListSampler, SliceSampler
 from jaxbasin.systems import CompassWalker, CubicLinear, Gridworld, system_parameters
 from jaxbasin.systems.base import FAIL, GOAL
+from jaxbasin.systems.compass_walker import slice_states
 from jaxbasin.systems.gridworld import MOVES
 
 #: Where compass-walker basins are read and drawn (Fig. 5.5–5.8): θ in [0, 0.8], θ' in
@@ -71,8 +77,7 @@ class Setup:
 
 def _raster(window, n):
     (a0, a1), (b0, b1) = window
-    da, db = (a1 - a0) / n, (b1 - b0) / n
-    return a0 + da * (np.arange(n) + 0.5), b0 + db * (np.arange(n) + 0.5)
+    return cell_centres(a0, a1, n), cell_centres(b0, b1, n)
 
 
 def gridworld_setup(rows: int = 5, cols: int = 5, blocked=(), batch: int = 256,
@@ -150,8 +155,7 @@ def walker_setup(passive: bool = False, counts=THESIS_WALKER_COUNTS, batch: int 
     cfg = QConfig(batch=min(batch, max(episodes, 1)), horizon=horizon, explore=explore)
     theta, dtheta = _raster(WALKER_WINDOW, points)
     th, dth = np.meshgrid(theta, dtheta, indexing="ij")
-    states = np.asarray(walker.slice_to_state(jnp.asarray(th.ravel(), jnp.float32),
-                                              jnp.asarray(dth.ravel(), jnp.float32)))
+    states = slice_states(walker, th, dth)
     if passive:
         reference = walker_passive_reference(walker, th, dth)
         ref_name = "passive one-step basin by simulation (RK4, h = 0.02)"

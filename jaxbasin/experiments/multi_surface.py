@@ -43,7 +43,7 @@ import numpy as np
 
 from jaxbasin.basins.connectivity import ConnectivityResult, Subtask, check
 from jaxbasin.learn import bitset
-from jaxbasin.learn.grid import uniform_grid
+from jaxbasin.learn.grid import cell_centres, uniform_grid
 from jaxbasin.learn.mtable import MConfig, MResult, learn_mtable
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
@@ -381,10 +381,8 @@ def bouncing_ball_basins(eps_values=(0.8, 1.0, 1.25), goal_speed: float = 8.0,
     faster than c (status GOAL after exactly one event), so that for ε < 1 part of G lies
     outside B (the thesis's point). Analytic boundary: energy height
     E = x + x'² / (2g) > c² / (2 g ε²)."""
-    xs = np.linspace(*x_range, n[0] + 1)
-    xs = 0.5 * (xs[1:] + xs[:-1])  # cell centres: x > 0, no state on the floor
-    dxs = np.linspace(*dx_range, n[1] + 1)
-    dxs = 0.5 * (dxs[1:] + dxs[:-1])
+    xs = cell_centres(*x_range, n[0])  # cell centres: x > 0, no state on the floor
+    dxs = cell_centres(*dx_range, n[1])
     X, DX = np.meshgrid(xs, dxs, indexing="ij")
     pts = jnp.asarray(np.stack([X.ravel(), DX.ravel()], -1), jnp.float32)
     steps = int(math.ceil((abs(dx_range[0]) + abs(dx_range[1]) + math.sqrt(
@@ -414,10 +412,8 @@ def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
     when rising and r_S E after the bounce when falling, inside the oracle's interval.
     ``connected`` is the output of ``connect``."""
     ball = setup.ball
-    xs = np.linspace(0.0, setup.h_max, n[0] + 1)
-    xs = 0.5 * (xs[1:] + xs[:-1])
-    dxs = np.linspace(*dx_range, n[1] + 1)
-    dxs = 0.5 * (dxs[1:] + dxs[:-1])
+    xs = cell_centres(0.0, setup.h_max, n[0])
+    dxs = cell_centres(*dx_range, n[1])
     X, DX = np.meshgrid(xs, dxs, indexing="ij")
     pts = jnp.asarray(np.stack([X.ravel(), DX.ravel()], -1), jnp.float32)
     steps = max_flight_steps(ball, setup.h_max, setup.dt, dx_max=max(map(abs, dx_range)))

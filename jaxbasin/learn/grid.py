@@ -79,6 +79,11 @@ class Grid:
         }
 
 
+def cell_centres(low: float, high: float, n: int) -> np.ndarray:
+    """Centres of ``n`` equal cells on [low, high] (rasters for reading and drawing basins)."""
+    return low + (high - low) / n * (np.arange(n) + 0.5)
+
+
 def uniform_grid(lows: Sequence[float], highs: Sequence[float], counts: Sequence[int]) -> Grid:
     """Uniform cells: ``counts[i]`` cells on ``[lows[i], highs[i]]``."""
     _check_counts(counts, len(lows), len(highs))

@@ -49,6 +49,7 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+import numpy as np
 
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.systems.base import (
@@ -161,6 +162,14 @@ class CompassWalker:
         """(θ, θ') of a state (..., 4)."""
         x = jnp.asarray(x)
         return x[..., 0], x[..., 2]
+
+
+def slice_states(walker: CompassWalker, theta, dtheta) -> np.ndarray:
+    """Full float32 states (P, 4) of slice points given as broadcastable arrays (θ, θ'),
+    flattened in C order."""
+    th, dth = np.broadcast_arrays(np.asarray(theta), np.asarray(dtheta))
+    return np.asarray(walker.slice_to_state(jnp.asarray(th.ravel(), jnp.float32),
+                                            jnp.asarray(dth.ravel(), jnp.float32)))
 
 
 def heel_strike_reset(x):
