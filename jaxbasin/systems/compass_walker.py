@@ -51,6 +51,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbasin import fastmath
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.systems.base import (
     FAIL,
@@ -121,9 +122,8 @@ class CompassWalker:
     def vector_field(self, x, u, mode):
         """dx/dτ for x = (θ, φ, θ', φ') under hip torque ``u``."""
         theta, phi, dtheta, dphi = x[0], x[1], x[2], x[3]
-        s = jnp.sin(theta - self.slope)
-        c = jnp.cos(theta - self.slope)
-        ddphi = s + jnp.sin(phi) * (dtheta * dtheta - c) + u
+        s, c = fastmath.sincos(theta - self.slope)
+        ddphi = s + fastmath.sin(phi) * (dtheta * dtheta - c) + u
         return jnp.stack([dtheta, dphi, s, ddphi])
 
     def guards(self, x, mode):
@@ -154,7 +154,7 @@ class CompassWalker:
         theta = jnp.asarray(theta)
         dtheta = jnp.asarray(dtheta, theta.dtype)
         return jnp.stack(
-            [theta, 2.0 * theta, dtheta, (1.0 - jnp.cos(2.0 * theta)) * dtheta], axis=-1
+            [theta, 2.0 * theta, dtheta, (1.0 - fastmath.cos(2.0 * theta)) * dtheta], axis=-1
         )
 
     @staticmethod
@@ -175,10 +175,10 @@ def slice_states(walker: CompassWalker, theta, dtheta) -> np.ndarray:
 def heel_strike_reset(x):
     """Post-impact state from the pre-impact state x = (θ, φ, θ', φ') (legs swap)."""
     theta, dtheta = x[0], x[2]
-    c2 = jnp.cos(2.0 * theta)
+    c2 = fastmath.cos(2.0 * theta)
     return jnp.stack([-theta, -2.0 * theta, c2 * dtheta, c2 * (1.0 - c2) * dtheta])
 
 
 def normal_force(walker: CompassWalker, x):
     """Stance-foot normal force over m g: cos(θ - γ) - θ'^2 (negative = lift-off)."""
-    return jnp.cos(x[0] - walker.slope) - x[2] * x[2]
+    return fastmath.cos(x[0] - walker.slope) - x[2] * x[2]
