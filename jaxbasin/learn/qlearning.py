@@ -180,6 +180,10 @@ def run_keys(seed: int):
 
 UPDATE_RULES = ("scatter", "sorted")
 
+# Table indices come from ``Grid.cell_index`` (clipped to the grid) and action indices below
+# the action count, so gathers and scatters skip XLA's bounds handling.
+_IN_BOUNDS = "promise_in_bounds"
+
 
 def apply_updates(q, flat, delta, active, alpha, rule: str = "scatter"):
     """Move q (T, S, A) at flat indices s*A + a (B,) by α × the mean TD error (T, B) of the
@@ -200,10 +204,10 @@ def apply_updates(q, flat, delta, active, alpha, rule: str = "scatter"):
 def _apply_updates_scatter(q, flat, delta, active, alpha):
     n_tables, n_cells, n_actions = q.shape
     w = active.astype(q.dtype)
-    counts = jnp.zeros((n_cells * n_actions,), q.dtype).at[flat].add(w)  # exact integers
-    c = counts[flat]
+    counts = jnp.zeros((n_cells * n_actions,), q.dtype).at[flat].add(w, mode=_IN_BOUNDS)
+    c = counts.at[flat].get(mode=_IN_BOUNDS)  # exact integers
     upd = alpha * delta * w / jnp.where(c > 0, c, 1.0)
-    return q.reshape(n_tables, -1).at[:, flat].add(upd).reshape(q.shape)
+    return q.reshape(n_tables, -1).at[:, flat].add(upd, mode=_IN_BOUNDS).reshape(q.shape)
 
 
 def _apply_updates_sorted(q, flat, delta, active, alpha):
@@ -324,7 +328,7 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     busy = slots.episode >= 0
     alive = busy & (st.status == RUNNING)
     s = task.grid.cell_index(st.x)
-    greedy = jnp.argmax(q[0, s], axis=-1).astype(jnp.int32)
+    greedy = jnp.argmax(q[0].at[s].get(mode=_IN_BOUNDS), axis=-1).astype(jnp.int32)
     explore = stream_uniform(seed, slots.episode, slots.t) < cfg.explore
     random_action = _uniform_action(stream_uniform(seed, slots.episode, cfg.horizon + slots.t),
                                     n_actions)
@@ -336,9 +340,9 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     s2 = task.grid.cell_index(st2.x)
     stopped = st2.status != RUNNING
     r = rewards_for(cfg, st2.status)
-    q_next = jnp.max(q[:, s2], axis=-1)
+    q_next = jnp.max(q.at[:, s2].get(mode=_IN_BOUNDS), axis=-1)
     target = r + cfg.gamma * jnp.where(stopped, 0.0, q_next)
-    delta = target - q[:, s, a]
+    delta = target - q.at[:, s, a].get(mode=_IN_BOUNDS)
     flat = s * n_actions + a
     if axis_name is None:
         q = apply_updates(q, flat, delta, alive, cfg.alpha, cfg.update_rule)

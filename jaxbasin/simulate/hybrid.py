@@ -22,8 +22,10 @@ One integrator serves every continuous system. Per step of size ``h``:
 
 Events a system declares always terminal (``terminal_events``, e.g. a heel strike that ends
 a learning episode) are not located inside the vmapped substep loop: the trajectory is frozen
-at the start of the step with the cubic's root stored, and the accurate location runs once
-at the end of the decision. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both
+at the start of the step and the step's guard values are stored (``Crossing``); the cubic's
+root (step 2's Newton iterations) and the accurate location run once at the end of the
+decision. For a system whose events are all terminal, every step only tests *whether* a
+guard crosses. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both
 branches for every episode, so this keeps the rare work from being paid by all at every step.
 
 All functions are pure and work under ``jit`` and ``vmap``. Times are in the system's time
@@ -113,22 +115,12 @@ def _hermite_coefficients(g0, d0, g1, d1, h):
     return g0, hd0, c2, c3
 
 
-def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
-    """First s in (0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
-
-    Arguments are guard values and time derivatives at both ends of a step of size ``h``
-    (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
-    The cubic is split at its critical points into monotone pieces; the first piece that
-    starts positive and ends non-positive holds the root, found by Newton steps kept inside
-    the bracket (bisection when Newton leaves it).
-    """
-    c0, c1, c2, c3 = _hermite_coefficients(g0, d0, g1, d1, h)
+def _downward_bracket(c0, c1, c2, c3):
+    """(found, lo, hi): the first monotone piece [lo, hi] of p(s) = Σ c_k s^k on [0, 1] that
+    starts positive and ends non-positive (the pieces are split at p's critical points)."""
 
     def p(s):
         return ((c3 * s + c2) * s + c1) * s + c0
-
-    def dp(s):
-        return (3.0 * c3 * s + 2.0 * c2) * s + c1
 
     # Critical points: 3 c3 s^2 + 2 c2 s + c1 = 0 (numerically stable quadratic formula).
     a, b, c = 3.0 * c3, 2.0 * c2, c1
@@ -156,6 +148,18 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
         found = found | piece
         lo = jnp.where(piece, breaks[i], lo)
         hi = jnp.where(piece, breaks[i + 1], hi)
+    return found, lo, hi
+
+
+def _root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
+    """The root of the cubic in its bracket [lo, hi] (p(lo) > 0 >= p(hi)): a secant start,
+    then Newton steps kept inside the shrinking bracket (bisection when Newton leaves it)."""
+
+    def p(s):
+        return ((c3 * s + c2) * s + c1) * s + c0
+
+    def dp(s):
+        return (3.0 * c3 * s + 2.0 * c2) * s + c1
 
     plo, phi = p(lo), p(hi)
     denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
@@ -168,20 +172,47 @@ def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
         newton = s - ps / jnp.where(slope == 0, 1.0, slope)
         inside = (newton >= lo) & (newton <= hi) & (slope != 0)
         s = jnp.where(inside, newton, 0.5 * (lo + hi))
-    return found, s
+    return s
 
 
-def _detect(system, mode, x0, f0, x1, f1, h, iterations: int):
-    """First enabled event on a step: (found, event index, fraction s of the step).
+def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
+    """First s in (0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
 
-    Guards are handled one by one (k is small and static), with scalar arithmetic. A crossing
-    counts only if the guard's enabling condition holds at *both ends* of the step. Evaluating
-    it at the interpolated crossing instead made XLA's CPU code of the vmapped step three to
-    four times slower (measured: 66k vs 228k compass-walker episodes/s, benchmarks/RESULTS.md),
-    and the rule is the right one for our systems: the compass walker's heel-strike condition
-    θ < 0, φ < 0 changes only at mid-stance, where φ ≈ 2θ ≈ 0 is the scuffing crossing that
-    must be ignored; a ball's impact (x' <= 0) and apex (x > 0) conditions never change within
-    the step of their crossing."""
+    Arguments are guard values and time derivatives at both ends of a step of size ``h``
+    (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
+    The cubic is split at its critical points into monotone pieces; the first piece that
+    starts positive and ends non-positive holds the root, found by Newton steps kept inside
+    the bracket (bisection when Newton leaves it).
+    """
+    c = _hermite_coefficients(g0, d0, g1, d1, h)
+    found, lo, hi = _downward_bracket(*c)
+    return found, _root_in_bracket(*c, lo, hi, iterations)
+
+
+@pytree_dataclass
+class Crossing:
+    """The guards of one step, enough to find its first event later: values ``g0``, ``g1``
+    and time derivatives ``d0``, ``d1`` at both ends (k,), the enabling test (k,) bool and
+    the step size ``h``."""
+
+    g0: jax.Array
+    d0: jax.Array
+    g1: jax.Array
+    d1: jax.Array
+    enabled: jax.Array
+    h: jax.Array
+
+
+def _crossing(system, mode, x0, f0, x1, f1, h) -> Crossing:
+    """The guards over a step ``x0 -> x1`` (``f`` the vector field at both ends).
+
+    A crossing counts only if the guard's enabling condition holds at *both ends* of the
+    step. Evaluating it at the interpolated crossing instead made XLA's CPU code of the
+    vmapped step three to four times slower (measured: 66k vs 228k compass-walker
+    episodes/s, benchmarks/RESULTS.md), and the rule is the right one for our systems: the
+    compass walker's heel-strike condition θ < 0, φ < 0 changes only at mid-stance, where
+    φ ≈ 2θ ≈ 0 is the scuffing crossing that must be ignored; a ball's impact (x' <= 0) and
+    apex (x > 0) conditions never change within the step of their crossing."""
 
     def guards(x):
         return system.guards(x, mode)
@@ -189,12 +220,28 @@ def _detect(system, mode, x0, f0, x1, f1, h, iterations: int):
     g0, d0 = jax.jvp(guards, (x0,), (f0,))
     g1, d1 = jax.jvp(guards, (x1,), (f1,))
     enabled = system.guard_enabled(x0, mode) & system.guard_enabled(x1, mode)
+    return Crossing(g0, d0, g1, d1, enabled, jnp.asarray(h, x0.dtype))
+
+
+def _has_event(c: Crossing):
+    """Whether any enabled guard crosses downwards on the step (no root refinement)."""
+    found = jnp.asarray(False)
+    for i in range(c.g0.shape[0]):
+        coeffs = _hermite_coefficients(c.g0[i], c.d0[i], c.g1[i], c.d1[i], c.h)
+        found = found | (_downward_bracket(*coeffs)[0] & c.enabled[i])
+    return found
+
+
+def _first_event(c: Crossing, iterations: int):
+    """First enabled event on a step: (found, event index, fraction s of the step).
+
+    Guards are handled one by one (k is small and static), with scalar arithmetic."""
     best_found = jnp.asarray(False)
     best_event = jnp.asarray(0, jnp.int32)
-    best_s = jnp.asarray(jnp.inf, x0.dtype)
-    for i in range(g0.shape[0]):
-        found, s = first_downward_root(g0[i], d0[i], g1[i], d1[i], h, iterations)
-        ok = found & enabled[i] & (s < best_s)
+    best_s = jnp.asarray(jnp.inf, c.g0.dtype)
+    for i in range(c.g0.shape[0]):
+        found, s = first_downward_root(c.g0[i], c.d0[i], c.g1[i], c.d1[i], c.h, iterations)
+        ok = found & c.enabled[i] & (s < best_s)
         best_found = best_found | ok
         best_event = jnp.where(ok, i, best_event)
         best_s = jnp.where(ok, s, best_s)
@@ -218,12 +265,13 @@ def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettin
     return xe + dt * fe, tau + dt
 
 
-def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, inline: bool):
-    """Integrate the remaining ``r`` of a step from ``state``: one RK4 step, event detection,
-    and either a deferred terminal event or (``inline``) an applied non-terminal one.
+def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
+    """For systems with non-terminal events: integrate the remaining ``r`` of a step from
+    ``state`` with one RK4 step, find its first event, and apply it if non-terminal (then the
+    caller continues the rest of the step) or defer it if terminal.
 
-    Returns (state, f at the new state, time still to integrate in this step, pending event
-    index or -1, pending tau)."""
+    Returns (state, f at the new state, time still to integrate in this step, pending
+    (event index or -1, tau))."""
     mode = state.mode
 
     def f(x):
@@ -231,74 +279,107 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, in
 
     x1 = rk4_step(f, state.x, r, k1=f0)
     end_status = system.terminal(x1, mode)
-    if not system.terminal_events:  # no guards: a plain RK4 step
-        return SimState(x1, mode, end_status, state.t + r, state.events), f(x1), \
-            jnp.zeros_like(r), jnp.asarray(-1, jnp.int32), jnp.zeros_like(r)
     f1 = f(x1)
-    has_event, event, s = _detect(system, mode, state.x, f0, x1, f1, r,
-                                  settings.root_iterations)
+    has_event, event, s = _first_event(_crossing(system, mode, state.x, f0, x1, f1, r),
+                                       settings.root_iterations)
     tau = s * r
     if settings.locate == "off":  # contrast: act as if the event happened at the step's end
         tau = r
     terminal_kind = jnp.asarray(system.terminal_events)[event]
 
     # No event: accept the step and test the terminal sets at its end.
-    no_event = SimState(x1, mode, end_status, state.t + r, state.events)
-    out_state, out_f, remaining = no_event, f1, jnp.zeros_like(r)
-    pend_event = jnp.asarray(-1, jnp.int32)
-    pend_tau = jnp.zeros_like(r)
+    out_state = SimState(x1, mode, end_status, state.t + r, state.events)
+    out_f, remaining = f1, jnp.zeros_like(r)
 
-    if any(system.terminal_events):
-        # Deferred terminal event: freeze at the start of the step, locate at decision end.
-        defer = has_event & terminal_kind
-        frozen = SimState(state.x, mode, jnp.asarray(_PENDING, jnp.int32), state.t, state.events)
-        out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
-        out_f = jnp.where(defer, f0, out_f)
-        pend_event = jnp.where(defer, event, pend_event)
-        pend_tau = jnp.where(defer, tau, pend_tau)
-    if inline:
-        apply = has_event & ~terminal_kind
-        xe, tau_e = locate_event(system, mode, u, state.x, f0, event, tau, settings)
-        if settings.locate == "off":
-            xe = x1
-        x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
-        mode_plus = jnp.asarray(mode_plus, jnp.int32)
-        f_plus = system.vector_field(x_plus, u, mode_plus)
-        jumped = SimState(x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
-                          state.t + tau_e, state.events + 1)
-        out_state = jax.tree.map(lambda a, b: jnp.where(apply, a, b), jumped, out_state)
-        out_f = jnp.where(apply, f_plus, out_f)
-        remaining = jnp.where(apply, jnp.maximum(r - tau_e, 0.0), remaining)
-    return out_state, out_f, remaining, pend_event, pend_tau
+    # A terminal event: freeze at the start of the segment, locate at the decision's end.
+    defer = has_event & terminal_kind
+    frozen = SimState(state.x, mode, jnp.asarray(_PENDING, jnp.int32), state.t, state.events)
+    out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
+    out_f = jnp.where(defer, f0, out_f)
+    pending = (jnp.where(defer, event, -1), jnp.where(defer, tau, 0.0))
+
+    # A non-terminal event: locate it, apply the reset, continue the rest of the step.
+    apply = has_event & ~terminal_kind
+    xe, tau_e = locate_event(system, mode, u, state.x, f0, event, tau, settings)
+    if settings.locate == "off":
+        xe = x1
+    x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
+    mode_plus = jnp.asarray(mode_plus, jnp.int32)
+    f_plus = system.vector_field(x_plus, u, mode_plus)
+    jumped = SimState(x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
+                      state.t + tau_e, state.events + 1)
+    out_state = jax.tree.map(lambda a, b: jnp.where(apply, a, b), jumped, out_state)
+    out_f = jnp.where(apply, f_plus, out_f)
+    remaining = jnp.where(apply, jnp.maximum(r - tau_e, 0.0), remaining)
+    return out_state, out_f, remaining, pending
+
+
+def _terminal_step(system, state: SimState, f0, u, h):
+    """One step for systems whose events all end the trajectory (or that have none).
+
+    The step's guards are only *tested* for a crossing (no root refinement): on an event the
+    state is frozen at the step's start and the step's ``Crossing`` is returned, for
+    ``_finalize`` to find the root and locate the event once per decision. The refinement's
+    Newton steps were a quarter of the vmapped compass-walker step (``benchmarks/RESULTS.md``).
+
+    Returns (state, f at the new state, the step's crossing or None without guards)."""
+    mode = state.mode
+
+    def f(x):
+        return system.vector_field(x, u, mode)
+
+    x1 = rk4_step(f, state.x, h, k1=f0)
+    f1 = f(x1)
+    out_state = SimState(x1, mode, system.terminal(x1, mode), state.t + h, state.events)
+    if not system.terminal_events:  # no guards: a plain RK4 step
+        return out_state, f1, None
+    crossing = _crossing(system, mode, state.x, f0, x1, f1, h)
+    defer = _has_event(crossing)
+    frozen = SimState(state.x, mode, jnp.asarray(_PENDING, jnp.int32), state.t, state.events)
+    out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
+    return out_state, jnp.where(defer, f0, f1), crossing
+
+
+def _no_pending(system, x):
+    """The pending-event record of a step without a deferred event (see ``hybrid_step``)."""
+    if all(system.terminal_events):
+        if not system.terminal_events:
+            return None
+        k = len(system.terminal_events)
+        zeros = jnp.zeros((k,), x.dtype)
+        return Crossing(zeros, zeros, zeros, zeros, jnp.zeros((k,), bool),
+                        jnp.zeros((), x.dtype))
+    return jnp.asarray(-1, jnp.int32), jnp.zeros((), x.dtype)
 
 
 def hybrid_step(system, state: SimState, f0, u, h, settings: IntegratorSettings):
     """One fixed step of size ``h`` with events located inside it.
 
-    Returns (state, f at the new state, pending event index or -1, pending tau). A state whose
-    status is not RUNNING is returned unchanged."""
-    inline = not all(system.terminal_events)
+    Returns (state, f at the new state, pending): where the state's status is ``_PENDING``,
+    ``pending`` tells ``_finalize`` where its terminal event lies — the step's ``Crossing``
+    for systems whose events are all terminal, (event index, tau after the frozen state)
+    for the others. A state whose status is not RUNNING is returned unchanged."""
     alive = state.status == RUNNING
-    if not inline:
-        new, f_new, _, pend_event, pend_tau = _segment(system, state, f0, u, h, settings, False)
+    if all(system.terminal_events):
+        new, f_new, pending = _terminal_step(system, state, f0, u, h)
     else:
         def cond(c):
-            st, _, rem, pe, _, n = c
+            st, _, rem, _, n = c
             return (rem > 0) & (st.status == RUNNING) & (n <= settings.max_events)
 
         def body(c):
-            st, fx, rem, _, _, n = c
-            st, fx, rem, pe, pt = _segment(system, st, fx, u, rem, settings, True)
-            return st, fx, rem, pe, pt, n + 1
+            st, fx, rem, _, n = c
+            st, fx, rem, pend = _segment(system, st, fx, u, rem, settings)
+            return st, fx, rem, pend, n + 1
 
-        init = (state, f0, jnp.asarray(h, state.t.dtype), jnp.asarray(-1, jnp.int32),
-                jnp.zeros((), state.t.dtype), jnp.asarray(0, jnp.int32))
-        new, f_new, rem, pend_event, pend_tau, n = jax.lax.while_loop(cond, body, init)
+        init = (state, f0, jnp.asarray(h, state.t.dtype), _no_pending(system, state.x),
+                jnp.asarray(0, jnp.int32))
+        new, f_new, rem, pending, n = jax.lax.while_loop(cond, body, init)
         zeno = (rem > 0) & (new.status == RUNNING) & (n > settings.max_events)
         new = SimState(new.x, new.mode, jnp.where(zeno, ZENO, new.status), new.t, new.events)
     keep = lambda a, b: jnp.where(alive, a, b)  # noqa: E731
     new = jax.tree.map(keep, new, state)
-    return new, keep(f_new, f0), keep(pend_event, -1), keep(pend_tau, 0.0)
+    return new, keep(f_new, f0), pending
 
 
 def _check_start(system, state: SimState) -> SimState:
@@ -310,22 +391,32 @@ def _check_start(system, state: SimState) -> SimState:
     return SimState(state.x, state.mode, status, state.t, state.events)
 
 
-def _finalize(system, state: SimState, u, pend_event, pend_tau, settings):
-    """Locate and apply a deferred terminal event (once per call of ``integrate``)."""
+def _pending_root(pending, settings):
+    """(event index, tau after the frozen state) of a deferred terminal event."""
+    if isinstance(pending, Crossing):
+        _, event, s = _first_event(pending, settings.root_iterations)
+        return event, pending.h if settings.locate == "off" else s * pending.h
+    return pending
+
+
+def _finalize(system, state: SimState, u, root, settings):
+    """Locate and apply a deferred terminal event at ``root`` = (event index, tau) (once per
+    call of ``integrate``)."""
     if not any(system.terminal_events):
         return state
-    pending = state.status == _PENDING
-    event = jnp.maximum(pend_event, 0)
+    event, tau = root
+    is_pending = state.status == _PENDING
+    event = jnp.maximum(event, 0)
     f0 = system.vector_field(state.x, u, state.mode)
     if settings.locate == "off":
         f = lambda x: system.vector_field(x, u, state.mode)  # noqa: E731
-        xe, tau = rk4_step(f, state.x, pend_tau, k1=f0), pend_tau
+        xe = rk4_step(f, state.x, tau, k1=f0)
     else:
-        xe, tau = locate_event(system, state.mode, u, state.x, f0, event, pend_tau, settings)
+        xe, tau = locate_event(system, state.mode, u, state.x, f0, event, tau, settings)
     x_plus, mode_plus, status_plus = system.reset(xe, state.mode, event)
     done = SimState(x_plus, jnp.asarray(mode_plus, jnp.int32),
                     jnp.asarray(status_plus, jnp.int32), state.t + tau, state.events + 1)
-    return jax.tree.map(lambda a, b: jnp.where(pending, a, b), done, state)
+    return jax.tree.map(lambda a, b: jnp.where(is_pending, a, b), done, state)
 
 
 def integrate(system, state: SimState, u, duration, steps: int,
@@ -344,15 +435,26 @@ def integrate(system, state: SimState, u, duration, steps: int,
     h = jnp.asarray(duration, state.x.dtype) / steps
     f0 = system.vector_field(state.x, u, state.mode)
 
-    def body(_, c):
-        st, fx, pe, pt = c
-        st2, fx2, pe2, pt2 = hybrid_step(system, st, fx, u, h, settings)
-        fresh = st.status == RUNNING
-        return st2, fx2, jnp.where(fresh, pe2, pe), jnp.where(fresh, pt2, pt)
+    def body(i, c):
+        st, fx, pending, root = c
+        st2, fx2, pending2 = hybrid_step(system, st, fx, u, h, settings)
+        fresh = st.status == RUNNING  # the step that froze a state keeps its record
+        pending = jax.tree.map(lambda a, b: jnp.where(fresh, a, b), pending2, pending)
+        if isinstance(pending, Crossing):
+            # The root is found in the last step, in a branch on the unbatched loop index
+            # (it stays a branch under vmap). Computed after the loop instead, XLA fused the
+            # root's Newton chain into every use in the location and the vmapped decision
+            # became 3x slower (measured 36 vs 11 ms at B = 65536).
+            root = jax.lax.cond(i == steps - 1, lambda p, r: _pending_root(p, settings),
+                                lambda p, r: r, pending, root)
+        return st2, fx2, pending, root
 
-    init = (state, f0, jnp.asarray(-1, jnp.int32), jnp.zeros((), state.x.dtype))
-    st, _, pe, pt = jax.lax.fori_loop(0, steps, body, init)
-    return _finalize(system, st, u, pe, pt, settings)
+    pending0 = _no_pending(system, state.x)
+    root0 = (jnp.asarray(0, jnp.int32), jnp.zeros((), state.x.dtype))
+    st, _, pending, root = jax.lax.fori_loop(0, steps, body, (state, f0, pending0, root0))
+    if not isinstance(pending, Crossing):
+        root = _pending_root(pending, settings)
+    return _finalize(system, st, u, root, settings)
 
 
 def integrate_until_stop(system, state: SimState, u, h, max_steps: int,
@@ -366,16 +468,15 @@ def integrate_until_stop(system, state: SimState, u, h, max_steps: int,
     h = jnp.asarray(h, state.x.dtype)
 
     def cond(c):
-        st, _, _, _, n = c
+        st, _, _, n = c
         return (st.status == RUNNING) & (n < max_steps)
 
     def body(c):
-        st, fx, _, _, n = c
-        st, fx, pe, pt = hybrid_step(system, st, fx, u, h, settings)
-        return st, fx, pe, pt, n + 1
+        st, fx, _, n = c
+        st, fx, pending = hybrid_step(system, st, fx, u, h, settings)
+        return st, fx, pending, n + 1
 
     f0 = system.vector_field(state.x, u, state.mode)
-    init = (state, f0, jnp.asarray(-1, jnp.int32), jnp.zeros((), state.x.dtype),
-            jnp.asarray(0, jnp.int32))
-    st, _, pe, pt, _ = jax.lax.while_loop(cond, body, init)
-    return _finalize(system, st, u, pe, pt, settings)
+    init = (state, f0, _no_pending(system, state.x), jnp.asarray(0, jnp.int32))
+    st, _, pending, _ = jax.lax.while_loop(cond, body, init)
+    return _finalize(system, st, u, _pending_root(pending, settings), settings)
