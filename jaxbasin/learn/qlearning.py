@@ -197,17 +197,38 @@ def apply_updates(q, flat, delta, active, alpha, rule: str = "scatter"):
     construction; on this CPU it was 1.4× slower overall (``benchmarks/update_rule.py``).
     """
     if rule == "scatter":
-        return _apply_updates_scatter(q, flat, delta, active, alpha)
+        return _apply_updates_scatter(q, flat, delta, active, alpha, _empty_tally(q, flat))[0]
     return _apply_updates_sorted(q, flat, delta, active, alpha)
 
 
-def _apply_updates_scatter(q, flat, delta, active, alpha):
-    n_tables, n_cells, n_actions = q.shape
+@pytree_dataclass
+class Tally:
+    """The scatter rule's count array ``counts`` (S·A,), holding the counts of the writes
+    ``flat`` (W,) with weights ``w`` (W,) of the previous step (zeros elsewhere). Kept across
+    the steps of a compiled loop, it is cleared by subtracting those writes in the same
+    scatter that adds the new ones (exact small integers) instead of filling a table-sized
+    array every step (measured 1.4 ms of a ~18 ms compass-walker step)."""
+
+    counts: jax.Array
+    flat: jax.Array
+    w: jax.Array
+
+
+def _empty_tally(q, flat) -> Tally:
+    return Tally(jnp.zeros((q.shape[1] * q.shape[2],), q.dtype), jnp.zeros_like(flat),
+                 jnp.zeros(flat.shape, q.dtype))
+
+
+def _apply_updates_scatter(q, flat, delta, active, alpha, tally: Tally):
+    """The "scatter" rule; returns (q, the tally of this step's writes)."""
+    n_tables = q.shape[0]
     w = active.astype(q.dtype)
-    counts = jnp.zeros((n_cells * n_actions,), q.dtype).at[flat].add(w, mode=_IN_BOUNDS)
+    counts = tally.counts.at[jnp.concatenate([tally.flat, flat])].add(
+        jnp.concatenate([-tally.w, w]), mode=_IN_BOUNDS)
     c = counts.at[flat].get(mode=_IN_BOUNDS)  # exact integers
     upd = alpha * delta * w / jnp.where(c > 0, c, 1.0)
-    return q.reshape(n_tables, -1).at[:, flat].add(upd, mode=_IN_BOUNDS).reshape(q.shape)
+    q = q.reshape(n_tables, -1).at[:, flat].add(upd, mode=_IN_BOUNDS).reshape(q.shape)
+    return q, Tally(counts, flat, w)
 
 
 def _apply_updates_sorted(q, flat, delta, active, alpha):
@@ -314,10 +335,12 @@ def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sh
 
 
 def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
-               axis_name: str | None = None):
+               axis_name: str | None = None, tally: Tally | None = None):
     """One decision of every slot, the table update, and restarts of the ended slots.
 
-    Returns (q, slots, number of episodes that ended, sum of their returns).
+    Returns (q, slots, number of episodes that ended, sum of their returns, tally): pass
+    ``tally`` back into the next step (the scatter rule's count array, see ``Tally``; None
+    starts a fresh one, and it is None for the sorted rule).
 
     Under ``shard_map`` with ``axis_name``, ``slots`` are this device's share (device d
     holds slots d·B/D .. (d+1)·B/D - 1) and ``q`` a full replica: the writes of all devices
@@ -344,12 +367,15 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     target = r + cfg.gamma * jnp.where(stopped, 0.0, q_next)
     delta = target - q.at[:, s, a].get(mode=_IN_BOUNDS)
     flat = s * n_actions + a
-    if axis_name is None:
-        q = apply_updates(q, flat, delta, alive, cfg.alpha, cfg.update_rule)
-    else:
+    writes = (flat, delta, alive)
+    if axis_name is not None:  # every device applies all devices' writes, in slot order
         gather = lambda x, axis=0: jax.lax.all_gather(x, axis_name, axis=axis, tiled=True)  # noqa: E731
-        q = apply_updates(q, gather(flat), gather(delta, 1), gather(alive), cfg.alpha,
-                          cfg.update_rule)
+        writes = (gather(flat), gather(delta, 1), gather(alive))
+    if cfg.update_rule == "scatter":
+        tally = _empty_tally(q, writes[0]) if tally is None else tally
+        q, tally = _apply_updates_scatter(q, *writes, cfg.alpha, tally)
+    else:
+        q = _apply_updates_sorted(q, *writes, cfg.alpha)
 
     ret = slots.ret + jnp.where(alive, r[0], 0.0)
     t = slots.t + alive.astype(jnp.int32)
@@ -377,7 +403,7 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
         next_episode=slots.next_episode + n_ended,
         finished=slots.finished + n_ended,
     )
-    return q, slots, n_ended, ended_return
+    return q, slots, n_ended, ended_return, tally
 
 
 def _run_steps(task, cfg, q, slots, seed, total_episodes, steps: int, sharding=None):
@@ -402,17 +428,22 @@ def _run_steps_local(task, cfg, q, slots, seed, total_episodes, steps: int,
     sum of their returns (steps,), and the number of steps taken."""
 
     def cond(c):
-        i, _, slots, _, _ = c
+        i, _, slots, _, _, _ = c
         return (i < steps) & (slots.finished < total_episodes)
 
     def body(c):
-        i, q, slots, n, g = c
-        q, slots, n_i, g_i = learn_step(task, cfg, q, slots, seed, total_episodes, axis_name)
-        return i + 1, q, slots, n.at[i].set(n_i), g.at[i].set(g_i)
+        i, q, slots, n, g, tally = c
+        q, slots, n_i, g_i, tally = learn_step(task, cfg, q, slots, seed, total_episodes,
+                                               axis_name, tally)
+        return i + 1, q, slots, n.at[i].set(n_i), g.at[i].set(g_i), tally
 
+    tally = None
+    if cfg.update_rule == "scatter":
+        devices = 1 if axis_name is None else jax.lax.axis_size(axis_name)
+        tally = _empty_tally(q, jnp.zeros((slots.episode.shape[0] * devices,), jnp.int32))
     init = (jnp.asarray(0, jnp.int32), q, slots, jnp.zeros((steps,), jnp.int32),
-            jnp.zeros((steps,), jnp.float32))
-    i, q, slots, n, g = jax.lax.while_loop(cond, body, init)
+            jnp.zeros((steps,), jnp.float32), tally)
+    i, q, slots, n, g, _ = jax.lax.while_loop(cond, body, init)
     return q, slots, n, g, i
 
 
