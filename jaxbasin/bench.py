@@ -55,8 +55,11 @@ from jaxbasin.systems.compass_walker import THESIS_INTERVAL
 
 BENCH_SYSTEMS = ("compass-walker", "cubic", "gridworld")
 DEFAULT_BATCHES = {"compass-walker": (65536,), "cubic": (16384,), "gridworld": (1024,)}
-#: Episodes per timed JAX run (rounded up to whole batches): about 3 s for the walker.
-DEFAULT_EPISODES = {"compass-walker": 1 << 19, "cubic": 1 << 19, "gridworld": 1 << 17}
+#: Episodes per timed JAX run (rounded up to whole batches). The walker's 2^21 (about 2 s)
+#: is long enough that filling and draining the 65536 slots (the first and last ~10 steps
+#: of ~120) costs little, as in the 5·10^6-episode thesis run; runs of 2^19 measured
+#: 12-14 % fewer episodes/s (best of 4, interleaved).
+DEFAULT_EPISODES = {"compass-walker": 1 << 21, "cubic": 1 << 19, "gridworld": 1 << 17}
 #: Episodes of the per-episode scipy baseline ("a few hundred").
 DEFAULT_SCIPY_EPISODES = {"compass-walker": 200, "cubic": 300}
 

@@ -16,8 +16,9 @@ which XLA fuses into the surrounding loop and vectorizes:
 
 Accuracy (tested against float64 NumPy in ``tests/test_fastmath.py``): absolute error below
 1.2e-7 (one float32 ulp of 1; 9.2e-8 measured) for |x| <= 100, growing with |x| beyond
-because the reduction's π/2 has float32 parts. The systems' angles are bounded by their failure sets (the compass
-walker's |θ| <= π/2, |φ| <= π). Non-finite input gives NaN, as ``jnp.sin`` does.
+because the reduction's π/2 has float32 parts. The systems' angles are bounded by their
+failure sets (the compass walker's |θ| <= π/2, |φ| <= π). Non-finite input gives NaN, as
+``jnp.sin`` does.
 
 float64 (and any other non-float32) input goes to ``jnp.sin``/``jnp.cos`` unchanged, so the
 float64 reference computations of the tests keep full double accuracy.

@@ -399,15 +399,14 @@ def _pending_root(pending, settings):
     return pending
 
 
-def _finalize(system, state: SimState, u, root, settings):
+def _finalize(system, state: SimState, f0, u, root, settings):
     """Locate and apply a deferred terminal event at ``root`` = (event index, tau) (once per
-    call of ``integrate``)."""
+    call of ``integrate``); ``f0`` is the vector field at the (frozen) state."""
     if not any(system.terminal_events):
         return state
     event, tau = root
     is_pending = state.status == _PENDING
     event = jnp.maximum(event, 0)
-    f0 = system.vector_field(state.x, u, state.mode)
     if settings.locate == "off":
         f = lambda x: system.vector_field(x, u, state.mode)  # noqa: E731
         xe = rk4_step(f, state.x, tau, k1=f0)
@@ -451,10 +450,10 @@ def integrate(system, state: SimState, u, duration, steps: int,
 
     pending0 = _no_pending(system, state.x)
     root0 = (jnp.asarray(0, jnp.int32), jnp.zeros((), state.x.dtype))
-    st, _, pending, root = jax.lax.fori_loop(0, steps, body, (state, f0, pending0, root0))
+    st, fx, pending, root = jax.lax.fori_loop(0, steps, body, (state, f0, pending0, root0))
     if not isinstance(pending, Crossing):
         root = _pending_root(pending, settings)
-    return _finalize(system, st, u, root, settings)
+    return _finalize(system, st, fx, u, root, settings)
 
 
 def integrate_until_stop(system, state: SimState, u, h, max_steps: int,
@@ -478,5 +477,5 @@ def integrate_until_stop(system, state: SimState, u, h, max_steps: int,
 
     f0 = system.vector_field(state.x, u, state.mode)
     init = (state, f0, _no_pending(system, state.x), jnp.asarray(0, jnp.int32))
-    st, _, pending, _ = jax.lax.while_loop(cond, body, init)
-    return _finalize(system, st, u, _pending_root(pending, settings), settings)
+    st, fx, pending, _ = jax.lax.while_loop(cond, body, init)
+    return _finalize(system, st, fx, u, _pending_root(pending, settings), settings)
