@@ -51,6 +51,19 @@ def test_apex_heights_follow_eps_squared(x64, surface):
     np.testing.assert_allclose(got, want, rtol=1e-6)
 
 
+@pytest.mark.parametrize("h0", [1e-6, 1e-5, 1e-3, 1e-2])
+def test_bounce_and_apex_inside_the_first_step(h0):
+    """A ball dropped from rest just above the floor bounces and peaks within one step of
+    0.05 s (the connect experiment's flights start at rest). With a secant start the
+    cubic's root lay far from the impact and the next apex came out 20× too high from
+    1e-5 m; the quadratic-model start is exact for this guard (float32, default settings)."""
+    ball = MultiSurfaceBall()
+    for surface in range(3):
+        (height,) = apex_heights(ball, h0, surface, 1, h=0.05)
+        want = ball.restitutions[surface] ** 2 * h0
+        assert height == pytest.approx(want, rel=1e-4), (surface, height / want)
+
+
 def test_without_location_apex_error_is_order_h(x64):
     """Contrast: applying events at the end of the detecting step costs O(h) in the apex."""
     ball = MultiSurfaceBall()

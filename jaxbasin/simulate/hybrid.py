@@ -84,8 +84,10 @@ class IntegratorSettings:
     """How to integrate: ``locate`` is 'rk4' (in-step location) or 'off' (events applied at
     the end of the step in which they are detected, for contrast only); ``max_events`` bounds
     the events per step (Zeno guard); ``root_iterations``: Newton steps on the guard's cubic
-    before the location's own Newton correction on the re-integrated trajectory (each costs
-    time in every vmapped step; 2 leave the cubic's root exact to well below the RK4 error)."""
+    before the location's own Newton correction on the re-integrated trajectory. From the
+    quadratic-model start of ``_root_in_bracket``, 2 leave the cubic's root well below the
+    RK4 error. Systems with non-terminal events pay them in every vmapped step; systems
+    whose events are all terminal once per ``integrate`` call."""
 
     locate: str = static_field("rk4")
     max_events: int = static_field(8)
@@ -152,8 +154,15 @@ def _downward_bracket(c0, c1, c2, c3):
 
 
 def _root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
-    """The root of the cubic in its bracket [lo, hi] (p(lo) > 0 >= p(hi)): a secant start,
-    then Newton steps kept inside the shrinking bracket (bisection when Newton leaves it)."""
+    """The root of the cubic in its bracket [lo, hi] (p(lo) > 0 >= p(hi)).
+
+    Start: the first root after ``lo`` of p's quadratic Taylor model at ``lo`` (the secant
+    where that model has none). A secant start is poor when the root lies close to a flat
+    ``lo`` — a ball dropped from rest just above the floor, whose impact is in the first
+    few % of the step: Newton then only halves the distance per iteration, and two
+    iterations left the bounce 20× too high from 1e-5 m (tests/test_hybrid.py). The
+    quadratic model is exact for such ballistic guards. Then Newton steps kept inside the
+    shrinking bracket (bisection when Newton leaves it)."""
 
     def p(s):
         return ((c3 * s + c2) * s + c1) * s + c0
@@ -163,7 +172,14 @@ def _root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
 
     plo, phi = p(lo), p(hi)
     denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
-    s = jnp.clip(lo + (hi - lo) * plo / denom, lo, hi)
+    secant = lo + (hi - lo) * plo / denom
+    # a d^2 + b d + c = 0 with c = p(lo) > 0, b = p'(lo) <= 0: d = 2c / (-b + sqrt(b^2 - 4ac))
+    a, b = 3.0 * c3 * lo + c2, dp(lo)
+    disc = b * b - 4.0 * a * plo
+    q = -b + jnp.sqrt(jnp.maximum(disc, 0.0))
+    ok = (disc >= 0) & (q > 0)
+    taylor = lo + 2.0 * plo / jnp.where(ok, q, 1.0)
+    s = jnp.clip(jnp.where(ok, taylor, secant), lo, hi)
     for _ in range(iterations):
         ps = p(s)
         lo = jnp.where(ps > 0, s, lo)
