@@ -12,6 +12,12 @@ reward rule), the baselines of ``benchmarks/baselines.py``:
   the vmapped engine does);
 - ``scipy_per_episode``: one episode at a time, ``solve_ivp`` per decision (the thesis's way).
 
+``multi-surface-ball`` benchmarks the M-table learner instead (``jaxbasin.learn.mtable``):
+``learn_mtable`` on subtask M2->3 of ``jaxbasin connect``'s defaults (256 height cells,
+16384 episodes in batches of 4096, hybrid-integrator flights, horizon 1), against
+``numpy_mtable`` of the same file (``numpy_bitset``: NumPy over the batch, packed uint32
+bitsets OR-ed in with ``np.bitwise_or.at``), both from empty tables.
+
 Figures reported per batch:
 
 - ``episodes_per_s``: episodes learned per second of wall-clock time (median of repeats);
@@ -53,13 +59,19 @@ import numpy as np
 from jaxbasin.learn.qlearning import learn
 from jaxbasin.systems.compass_walker import THESIS_INTERVAL
 
-BENCH_SYSTEMS = ("compass-walker", "cubic", "gridworld")
-DEFAULT_BATCHES = {"compass-walker": (65536,), "cubic": (16384,), "gridworld": (1024,)}
+#: The M-table system: subtask M2->3 (0-based (1, 2)) of ``jaxbasin connect``'s defaults.
+MTABLE_SYSTEM = "multi-surface-ball"
+MTABLE_SUBTASK = (1, 2)
+BENCH_SYSTEMS = ("compass-walker", "cubic", "gridworld", MTABLE_SYSTEM)
+DEFAULT_BATCHES = {"compass-walker": (65536,), "cubic": (16384,), "gridworld": (1024,),
+                   MTABLE_SYSTEM: (4096,)}
 #: Episodes per timed JAX run (rounded up to whole batches). The walker's 2^21 (about 2 s)
 #: is long enough that filling and draining the 65536 slots (the first and last ~10 steps
 #: of ~120) costs little, as in the 5·10^6-episode thesis run; runs of 2^19 measured
-#: 12-14 % fewer episodes/s (best of 4, interleaved).
-DEFAULT_EPISODES = {"compass-walker": 1 << 21, "cubic": 1 << 19, "gridworld": 1 << 17}
+#: 12-14 % fewer episodes/s (best of 4, interleaved). The M-table subtask: connect's 16384
+#: episodes per subtask (one lockstep decision per episode, no slots to fill or drain).
+DEFAULT_EPISODES = {"compass-walker": 1 << 21, "cubic": 1 << 19, "gridworld": 1 << 17,
+                    MTABLE_SYSTEM: 16384}
 #: Episodes of the per-episode scipy baseline ("a few hundred").
 DEFAULT_SCIPY_EPISODES = {"compass-walker": 200, "cubic": 300}
 
@@ -101,6 +113,8 @@ def bench_setup(name: str, batch: int, *, slope: float = 0.009,
         return ex.cubic_setup(passive=False, batch=batch, episodes=batch, **kw)
     if name == "gridworld":
         return ex.gridworld_setup(batch=batch, episodes=batch, **kw)
+    if name == MTABLE_SYSTEM:
+        raise ValueError(f"{MTABLE_SYSTEM} is an M-table task: its setup is mtable_setup()")
     raise ValueError(f"unknown benchmark system {name!r}; known: {', '.join(BENCH_SYSTEMS)}")
 
 
@@ -175,6 +189,105 @@ def measure_scipy(setup, episodes: int, seed: int = 0) -> dict | None:
     return out
 
 
+def mtable_setup(batch: int, episodes: int, horizon: int | None = None):
+    """The ``MultiSurfaceSetup`` benchmarked for ``multi-surface-ball``: connect's defaults
+    with the given batch, episodes per run and horizon (default 1)."""
+    from jaxbasin.experiments.multi_surface import MultiSurfaceSetup
+
+    kw = {} if horizon is None else {"horizon": horizon}
+    return MultiSurfaceSetup(batch=batch, episodes=episodes, **kw)
+
+
+def measure_jax_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
+                       subtask=MTABLE_SUBTASK) -> dict:
+    """M-learning throughput of ``learn_mtable`` on ``subtask`` of ``setup``: one warm-up
+    run (its compile time reported), then the median of ``repeats`` runs of ``episodes``
+    (whole batches) from empty tables, compile time excluded."""
+    from jaxbasin.learn.mtable import learn_mtable
+
+    task, cfg = setup.task(*subtask), setup.mconfig()
+    episodes = max(1, -(-episodes // cfg.batch)) * cfg.batch
+    rss0 = _peak_rss_mib()
+    warm = learn_mtable(task, cfg, episodes, seed=seed)
+    runs = [learn_mtable(task, cfg, episodes, seed=seed + 1 + r) for r in range(repeats)]
+    rates = [r.episodes_per_s for r in runs]
+    return {
+        "batch": cfg.batch,
+        "episodes_per_run": episodes,
+        "episodes_per_s": statistics.median(rates),
+        "runs_episodes_per_s": rates,
+        "warmup_episodes_per_s": warm.episodes_per_s,
+        "compile_seconds": warm.compile_seconds,
+        "goal_hits_per_episode": runs[-1].goal_hits / episodes,
+        "peak_rss_delta_mib": max(0.0, _peak_rss_mib() - rss0),
+        "table_mib": warm.nbytes / 2**20,
+    }
+
+
+def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
+                         subtask=MTABLE_SUBTASK) -> dict | None:
+    """``numpy_mtable`` (benchmarks/baselines.py) on the same subtask at the same batch:
+    median of ``repeats`` runs of ``episodes`` from empty tables; None without the file."""
+    bl = load_baselines()
+    if bl is None:
+        return None
+    batch = setup.mconfig().batch
+    runs = [bl.numpy_mtable(setup, *subtask, episodes, batch=batch, seed=seed + r)
+            for r in range(repeats)]
+    mid = sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
+    return {"episodes_per_s": mid["episodes_per_s"], "episodes": mid["episodes"],
+            "seconds": mid["seconds"], "batch": mid["batch"],
+            "goal_hits_per_episode": mid["goal_hits"] / mid["episodes"],
+            "runs_episodes_per_s": [r["episodes_per_s"] for r in runs]}
+
+
+def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
+                 episodes: int | None = None, baselines: bool = True,
+                 horizon: int | None = None, seed: int = 0) -> dict:
+    """``bench_system("multi-surface-ball", ...)``: JAX ``learn_mtable`` against the NumPy
+    bitset learner, per batch, in the same process (module docstring). Returns a record
+    with the keys of ``bench_system``'s (``slope``, ``interval``, ``substeps`` None) plus
+    ``subtask``, ``grid``, ``dt``, ``max_steps``, ``transition`` and
+    ``episodes_per_run``."""
+    if devices != 1:
+        raise ValueError(f"{MTABLE_SYSTEM}: the M-table learner runs on one device, got "
+                         f"devices={devices}")
+    batches = sorted(int(b) for b in (batches or DEFAULT_BATCHES[MTABLE_SYSTEM]))
+    episodes = episodes or DEFAULT_EPISODES[MTABLE_SYSTEM]
+    per_batch, setup = [], None
+    for b in batches:
+        setup = mtable_setup(b, episodes, horizon)
+        rec = measure_jax_mtable(setup, episodes, repeats, seed)
+        if baselines:
+            rec["numpy_bitset"] = measure_numpy_mtable(setup, rec["episodes_per_run"],
+                                                       repeats, seed)
+        per_batch.append(rec)
+    best = max(per_batch, key=lambda r: r["episodes_per_s"])
+    np_best = best.get("numpy_bitset")
+    base = {"numpy_bitset": np_best and np_best["episodes_per_s"]}
+    ratios = {f"jax/{k}": best["episodes_per_s"] / v for k, v in base.items() if v}
+    task = setup.task(*MTABLE_SUBTASK)
+    return {
+        "system": MTABLE_SYSTEM,
+        "episodes_per_s": best["episodes_per_s"],
+        "baselines": base,
+        "ratios": ratios,
+        "devices": 1,
+        "batch": best["batch"],
+        "episodes_per_run": best["episodes_per_run"],
+        "slope": None, "interval": None, "substeps": None,
+        "horizon": int(setup.horizon),
+        "subtask": f"{MTABLE_SUBTASK[0] + 1}->{MTABLE_SUBTASK[1] + 1}",
+        "grid": int(setup.n_cells),
+        "dt": float(setup.dt),
+        "max_steps": int(task.max_steps),
+        "transition": setup.transition,
+        "per_batch": per_batch,
+        "baseline_details": {},
+        "machine": machine(),
+    }
+
+
 def check_devices(devices: int) -> None:
     """Refuse a device count this process cannot run (before any measurement)."""
     if not isinstance(devices, int) or devices < 1:
@@ -200,7 +313,8 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     """Benchmark one system: JAX learning throughput per batch, baselines in the same run.
 
     Args:
-      name: 'compass-walker', 'cubic' or 'gridworld' (no baselines for the gridworld).
+      name: 'compass-walker', 'cubic' or 'gridworld' (no baselines for the gridworld), or
+        'multi-surface-ball' (M-table learner, ``bench_mtable``; NumPy baseline only).
       batches: batch sizes (default ``DEFAULT_BATCHES[name]``), measured in ascending order.
       devices: JAX devices each batch is split over (see module docstring).
       repeats: timed runs per batch (median reported), after one warm-up run.
@@ -224,6 +338,9 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
         raise ValueError(f"batch sizes must be positive integers, got {batches}")
     if not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+    if name == MTABLE_SYSTEM:
+        return bench_mtable(batches, devices, repeats, episodes=episodes,
+                            baselines=baselines, horizon=horizon, seed=seed)
     episodes = episodes or DEFAULT_EPISODES[name]
     kw = {"slope": slope, "interval": interval, "substeps": substeps, "horizon": horizon}
     per_batch = []

@@ -4,14 +4,16 @@
 
 A thin layer over ``jaxbasin.bench.bench_system``. ``--json`` prints a list with one object
 per system: {"system", "episodes_per_s", "baselines": {"scipy_per_episode",
-"numpy_vectorized"}, "devices", "batch", "slope", "interval", "substeps", "horizon", ...}.
+"numpy_vectorized"}, "ratios", "devices", "batch", "slope", "interval", "substeps",
+"horizon", ...}. For ``multi-surface-ball`` (the M-table learner on connect's subtask M2->3)
+the baselines are {"numpy_bitset"} and slope, interval and substeps are null.
 """
 
 from __future__ import annotations
 
 import json
 
-from jaxbasin.bench import BENCH_SYSTEMS
+from jaxbasin.bench import BENCH_SYSTEMS, MTABLE_SYSTEM
 from jaxbasin.systems.compass_walker import THESIS_INTERVAL
 
 
@@ -22,19 +24,22 @@ def add_bench_parser(subparsers) -> None:
     p.add_argument("systems", nargs="*", metavar="SYSTEM",
                    help=f"one or more of {', '.join(BENCH_SYSTEMS)} (default compass-walker)")
     p.add_argument("--batch", type=int, nargs="+", metavar="B",
-                   help="batch size(s) (default: 65536 for the compass walker)")
+                   help="batch size(s) (default: 65536 for the compass walker, 4096 for "
+                        "multi-surface-ball)")
     p.add_argument("--devices", type=int, default=1,
                    help="JAX devices to split each batch over (on a CPU set XLA_FLAGS="
                    "--xla_force_host_platform_device_count=D before starting)")
     p.add_argument("--repeats", type=int, default=3, help="timed runs per batch (median)")
-    p.add_argument("--episodes", type=int, help="episodes per timed JAX run")
+    p.add_argument("--episodes", type=int,
+                   help="episodes per timed JAX run (the NumPy runs learn as many)")
     p.add_argument("--scipy-episodes", type=int, help="episodes of the scipy baseline")
     p.add_argument("--no-baselines", action="store_true", help="measure the JAX engine only")
     p.add_argument("--slope", type=float, default=0.009, help="compass-walker slope (rad)")
     p.add_argument("--interval", type=float, default=THESIS_INTERVAL,
                    help="compass-walker decision interval (τ; default 0.3132 = 0.1 s)")
     p.add_argument("--substeps", type=int, default=4, help="RK4 substeps per decision")
-    p.add_argument("--horizon", type=int, help="decisions per episode (default 10 / 20)")
+    p.add_argument("--horizon", type=int,
+                   help="decisions per episode (default 10 / 20; multi-surface-ball: 1)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=cmd_bench)
 
@@ -71,6 +76,9 @@ def _fmt(v, digits=0) -> str:
 
 
 def _print_record(rec: dict) -> None:
+    if rec["system"] == MTABLE_SYSTEM:
+        _print_mtable_record(rec)
+        return
     print(f"{rec['system']}: horizon {rec['horizon']}, {rec['substeps']} substeps of "
           f"{rec['interval'] / rec['substeps']:.4g}, {rec['devices']} device(s), "
           f"{rec['machine']['cpus']} CPUs")
@@ -85,3 +93,17 @@ def _print_record(rec: dict) -> None:
     sc = rec["baselines"]["scipy_per_episode"]
     print(f"  scipy per episode: {_fmt(sc, 1)} episodes/s; ratios: " + ", ".join(
         f"{k} {v:,.1f}x" for k, v in rec["ratios"].items()))
+
+
+def _print_mtable_record(rec: dict) -> None:
+    print(f"{rec['system']}: M-table subtask M{rec['subtask']}, {rec['grid']} height cells, "
+          f"horizon {rec['horizon']}, {rec['transition']} flights (dt {rec['dt']:g}), "
+          f"{rec['machine']['cpus']} CPUs")
+    print(f"  {'batch':>8} {'episodes':>9} {'JAX ep/s':>12} {'compile s':>9} "
+          f"{'NumPy ep/s':>12} {'peak RSS +MiB':>13}")
+    for r in rec["per_batch"]:
+        npb = (r.get("numpy_bitset") or {}).get("episodes_per_s")
+        print(f"  {r['batch']:>8} {r['episodes_per_run']:>9} {_fmt(r['episodes_per_s']):>12} "
+              f"{r['compile_seconds']:>9.1f} {_fmt(npb):>12} {r['peak_rss_delta_mib']:>13.0f}")
+    print("  ratios: " + (", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items())
+                          or "-"))

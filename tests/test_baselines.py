@@ -1,4 +1,6 @@
-"""The NumPy baseline (benchmarks/baselines.py) computes what the JAX engine computes."""
+"""The NumPy baselines (benchmarks/baselines.py) compute what the JAX engines compute."""
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -6,7 +8,10 @@ import numpy as np
 import pytest
 
 from jaxbasin.bench import load_baselines
+from jaxbasin.experiments import multi_surface as ms
 from jaxbasin.experiments.basins import walker_setup
+from jaxbasin.learn import bitset
+from jaxbasin.learn.mtable import episode_randomness, learn_mtable, pick_allowed
 from jaxbasin.learn.qlearning import apply_updates
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import initial_state
@@ -93,3 +98,96 @@ def test_walker_is_the_default_walker(setup):
     walker = CompassWalker()
     assert prob.params["slope"] == pytest.approx(walker.slope)
     assert prob.interval == pytest.approx(walker.interval) and prob.substeps == 4
+
+
+# ---- NumPy M-table learner (multi-surface ball) -------------------------------------------
+
+
+def _jax_draws(seed, episodes, horizon):
+    """The per-episode uniforms jaxbasin's M-learner draws with this seed."""
+    key = jax.random.PRNGKey(seed)
+    draw = jax.vmap(lambda i: episode_randomness(key, i, 1, horizon))
+    return tuple(np.asarray(u) for u in draw(jnp.arange(episodes)))
+
+
+@pytest.mark.parametrize("law", ms.LAWS)
+def test_numpy_flight_matches_integrator_and_closed_form(law):
+    setup = ms.MultiSurfaceSetup(law=law)
+    prob = baselines.switch_problem_from_setup(setup, 1, 2)
+    rng = np.random.default_rng(4)
+    h = rng.uniform(0.01, 10.0, 2000).astype(np.float32)
+    s = rng.integers(0, 3, 2000)
+    got = baselines.numpy_flight(prob, h, s)
+    want = np.array([ms.height_ratio(setup.restitutions[k], law) for k in s]) * h
+    x = jnp.stack([jnp.asarray(h), jnp.zeros_like(jnp.asarray(h))], -1)
+    jax_flight = np.asarray(ms.flight_batch(setup.ball, x, jnp.asarray(s, jnp.int32),
+                                            setup.dt, prob.max_steps))
+    # Free flight is a quadratic in t: only float32 round-off is left (measured max 7e-7
+    # relative against the closed form, 6e-7 against jaxbasin's integrator).
+    np.testing.assert_allclose(got, want, rtol=2e-6)
+    np.testing.assert_allclose(got, jax_flight, rtol=2e-6)
+    # Starts so low that the bounce and the apex fall in one 0.05 s step (jaxbasin's root
+    # start for this case: tests/test_hybrid.py::test_bounce_and_apex_inside_the_first_step).
+    tiny = np.geomspace(1e-6, 1e-2, 200).astype(np.float32)
+    st = rng.integers(0, 3, 200)
+    want = np.array([ms.height_ratio(setup.restitutions[k], law) for k in st]) * tiny
+    np.testing.assert_allclose(baselines.numpy_flight(prob, tiny, st), want, rtol=2e-6)
+    xt = jnp.stack([jnp.asarray(tiny), jnp.zeros_like(jnp.asarray(tiny))], -1)
+    jax_tiny = np.asarray(ms.flight_batch(setup.ball, xt, jnp.asarray(st, jnp.int32),
+                                          setup.dt, prob.max_steps))
+    np.testing.assert_allclose(jax_tiny, want, rtol=1e-4)
+    # Too few steps: no apex (+inf) for the same starts as jaxbasin's.
+    short = dataclasses.replace(prob, max_steps=30)
+    jax_short = np.asarray(ms.flight_batch(setup.ball, x, jnp.asarray(s, jnp.int32),
+                                           setup.dt, 30))
+    no_apex = np.isinf(baselines.numpy_flight(short, h, s))
+    np.testing.assert_array_equal(no_apex, np.isinf(jax_short))
+    assert 0.2 < no_apex.mean() < 0.8
+
+
+def test_numpy_pick_allowed_matches_jax():
+    rng = np.random.default_rng(5)
+    mask = rng.random((500, 5)) < 0.4
+    u = rng.random(500, dtype=np.float32)
+    want = np.asarray(jax.vmap(pick_allowed)(jnp.asarray(mask), jnp.asarray(u)))
+    np.testing.assert_array_equal(baselines.numpy_pick_allowed(mask, u), want)
+    assert (want == -1).any()
+
+
+@pytest.mark.parametrize("transition, horizon, grid, batch", [
+    # Waits (horizon 3) on 40 height cells (2 words per set): every batch's first decision
+    # has 256 episodes on at most 40 x 5 (s, a), so colliding writes are certain.
+    ("closed_form", 3, 40, 256),
+    # The hybrid integrator in both flights (start and after a wait), 64 x 5 < 512.
+    ("integrator", 2, 64, 512),
+])
+def test_numpy_mtable_equals_jax_learner(transition, horizon, grid, batch):
+    # Fed jaxbasin's own per-episode uniforms, the NumPy learner must learn the JAX table
+    # bit for bit: same starts, flights, allowed shifts, picks, cells, goal cells, lockstep
+    # read-then-OR rule and word layout.
+    setup = ms.MultiSurfaceSetup(transition=transition, horizon=horizon, n_cells=grid,
+                                 episodes=2048, batch=batch)
+    want = learn_mtable(setup.task(1, 2), setup.mconfig(), 2048, seed=7)
+    got = baselines.numpy_mtable(setup, 1, 2, 2048, draws=_jax_draws(7, 2048, horizon))
+    assert got["m"].dtype == np.uint32 and got["m"].shape == want.m.shape
+    np.testing.assert_array_equal(got["m"], want.m)
+    assert got["goal_hits"] == want.goal_hits > 300
+    assert got["batch"] == batch and got["episodes"] == 2048
+    # The test learned sets of several goal cells, those of waits (shift -1 or 0 from
+    # surface 2 at k = 0: ∪_a' M(s', a')) among them.
+    sizes = np.asarray(bitset.popcount(jnp.asarray(got["m"])))
+    assert sizes.max() > 1
+    if horizon > 1:
+        entry = slice(grid, 2 * grid)  # k = 0, S = 2 (0-based 1)
+        assert sizes[entry, 1:3].sum() > 0
+
+
+def test_numpy_mtable_own_randomness_learns_the_same_basin():
+    # With NumPy's generator (the benchmark's path) the episodes differ, but enough of them
+    # saturate the closed-form subtask M2->3: the same table as the JAX learner's.
+    setup = ms.MultiSurfaceSetup(transition="closed_form", n_cells=32, episodes=8192,
+                                 batch=1024)
+    want = learn_mtable(setup.task(1, 2), setup.mconfig(), 8192, seed=1).m
+    got = baselines.numpy_mtable(setup, 1, 2, 8192, seed=3)
+    np.testing.assert_array_equal(got["m"], want)
+    assert got["episodes_per_s"] > 0 and np.asarray(bitset.any_bits(want)).sum() > 10

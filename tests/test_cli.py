@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from jaxbasin.cli import main
 from jaxbasin.systems import SYSTEMS
 
@@ -13,3 +15,29 @@ def test_systems_lists_every_system_with_defaults(capsys):
     assert walker["actions"] == 19
     assert main(["systems"]) == 0
     assert "multi-surface-ball" in capsys.readouterr().out
+
+
+def test_bench_multi_surface_ball_json_and_table(capsys):
+    # The M-table learner and its NumPy bitset baseline, measured in one run (tiny sizes).
+    argv = ["bench", "multi-surface-ball", "--episodes", "256", "--batch", "128",
+            "--repeats", "1"]
+    assert main(argv + ["--json"]) == 0
+    (rec,) = json.loads(capsys.readouterr().out)
+    common = {"system", "episodes_per_s", "baselines", "ratios", "devices", "batch", "slope",
+              "interval", "substeps", "horizon", "per_batch", "baseline_details", "machine"}
+    assert common <= set(rec)
+    assert rec["system"] == "multi-surface-ball" and rec["subtask"] == "2->3"
+    assert (rec["batch"], rec["episodes_per_run"], rec["grid"], rec["horizon"]) == (
+        128, 256, 256, 1)
+    jax_eps, np_eps = rec["episodes_per_s"], rec["baselines"]["numpy_bitset"]
+    assert jax_eps > 0 and np_eps > 0
+    assert rec["ratios"]["jax/numpy_bitset"] == pytest.approx(jax_eps / np_eps)
+    (row,) = rec["per_batch"]
+    # Same subtask, same number of episodes: goal hits at the same rate (about 0.24 per
+    # episode; 0.15 is 4 standard deviations of the difference of two 256-episode rates).
+    assert row["numpy_bitset"]["episodes"] == 256
+    assert row["goal_hits_per_episode"] == pytest.approx(
+        row["numpy_bitset"]["goal_hits_per_episode"], abs=0.15)
+    assert main(argv + ["--no-baselines"]) == 0
+    out = capsys.readouterr().out
+    assert "M2->3" in out and "JAX ep/s" in out and "ratios: -" in out
