@@ -227,7 +227,14 @@ def _apply_updates_scatter(q, flat, delta, active, alpha, tally: Tally):
         jnp.concatenate([-tally.w, w]), mode=_IN_BOUNDS)
     c = counts.at[flat].get(mode=_IN_BOUNDS)  # exact integers
     upd = alpha * delta * w / jnp.where(c > 0, c, 1.0)
-    q = q.reshape(n_tables, -1).at[:, flat].add(upd, mode=_IN_BOUNDS).reshape(q.shape)
+    idx = flat
+    if flat.shape[0] == 1:
+        # One write would become a dynamic-update-slice that XLA fuses with the table reads,
+        # copying the whole table every step (1.5 ms at batch 1 on the thesis table); a
+        # second write of +0.0 to entry 0 keeps it an in-place scatter and changes nothing.
+        idx = jnp.concatenate([flat, jnp.zeros((1,), flat.dtype)])
+        upd = jnp.concatenate([upd, jnp.zeros((n_tables, 1), upd.dtype)], axis=1)
+    q = q.reshape(n_tables, -1).at[:, idx].add(upd, mode=_IN_BOUNDS).reshape(q.shape)
     return q, Tally(counts, flat, w)
 
 
