@@ -4,7 +4,9 @@ This file is the template for adding a system: copy it, change the equations, ke
 A system is *data plus pure functions*: a frozen parameter dataclass that is a JAX pytree
 (numeric fields are leaves, so a parameter set can be traced, vmapped and swept; structural
 fields are ``static_field`` so they shape the compiled code) and the methods the generic
-integrator in ``jaxbasin.simulate.hybrid`` asks for. It knows nothing about learning.
+integrator in ``jaxbasin.simulate.hybrid`` asks for. It knows nothing about learning. Take
+sines and cosines from ``jaxbasin.fastmath``: XLA's CPU ``jnp.sin`` is not vectorized and
+was the largest cost of a learning step.
 
 Model (Garcia et al. 1998, "The simplest walking model"; Wisse et al. 2005; thesis eqs.
 2.31–2.34 with their typesetting corrected as in SPEC §2.3):
