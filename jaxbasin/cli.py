@@ -317,7 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("system", help="cubic or compass-walker")
     p.add_argument("--grids", default=None,
                    help="cells on the first axis per run (default 12,24,48,96; the compass "
-                        "walker's default stops at 48: 96 needs a 3.2 GB table)")
+                        "walker's default stops at 48: 96 needs a 3.3 GB table, 13 GB of "
+                        "memory and about 12 minutes on 2 cores)")
     p.add_argument("--episodes-per-cell", type=int, default=None,
                    help="episodes per cell of the start region (default 200 cubic, 1000 walker)")
     p.add_argument("--seed", type=int, default=0)
