@@ -250,22 +250,22 @@ def test_cli_ctrl_c_then_resume_equals_an_uninterrupted_run(tmp_path):
     import time
 
     out = tmp_path / "run"
+    # Batch 64: ~10^5 steps of 4096 per checkpoint chunk, seconds of learning, so the
+    # interrupt lands mid-run (at batch 1024 the run now ends before it arrives).
     cmd = [sys.executable, "-m", "jaxbasin.cli", "learn", "cubic", "--episodes", "600000",
-           "--batch", "1024", "--out", str(out), "--seed", "2"]
+           "--batch", "64", "--out", str(out), "--seed", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not (out / "checkpoint.json").exists() and time.time() < deadline:
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the interrupt arrived")
-    assert proc.returncode == 130 and "--resume" in err
+    assert proc.returncode == 130 and "--resume" in err, (proc.returncode, err[-2000:])
     done = json.loads((out / "checkpoint.json").read_text())["episodes_done"]
     assert 0 < done < 600_000
     resumed = subprocess.run(cmd + ["--resume", "--json"], capture_output=True, text=True,
                              timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    setup = cubic_setup(passive=False, batch=1024)
+    setup = cubic_setup(passive=False, batch=64)
     reference = learn(setup.task, setup.cfg, 600_000, seed=2).q
     assert np.array_equal(np.load(out / "q.npz")["q"], reference)
