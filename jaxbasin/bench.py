@@ -21,12 +21,16 @@ bitsets OR-ed in with ``np.bitwise_or.at``), both from empty tables.
 Figures reported per batch:
 
 - ``episodes_per_s``: episodes learned per second of wall-clock time (median of repeats);
-- ``substeps_per_s``: episodes/s × horizon × substeps, the RK4 substeps the vmapped engine
-  integrates per second (it integrates finished episodes too, frozen by ``where``);
+- ``substeps_per_s``: slot steps × batch / seconds × substeps, the RK4 substeps the vmapped
+  engine integrates per second (idle slots at the end of a run included);
+- ``paired_ratios``: JAX run r over NumPy run r, each NumPy run made right after its JAX run
+  (the NumPy runs are interleaved with the JAX ones, so a change of machine load hits both
+  sides of a pair alike);
 - ``peak_rss_delta_mib``: growth of the process's peak resident set size (``ru_maxrss``)
-  during that batch's measurement. It is a high-water mark: it grows only if this batch
-  needs more memory than anything before it in the process, so batches are measured in
-  ascending order; 0 means "no more than an earlier measurement".
+  during that batch's measurement (the interleaved NumPy runs included). It is a high-water
+  mark: it grows only if this batch needs more memory than anything before it in the
+  process, so batches are measured in ascending order; 0 means "no more than an earlier
+  measurement".
 
 ``devices > 1`` splits each batch over that many JAX devices (``learn(..., devices=D)``); on
 a CPU the process must start with ``XLA_FLAGS=--xla_force_host_platform_device_count=D``
@@ -125,9 +129,11 @@ def _peak_rss_mib() -> float:
 
 
 def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
-                devices: int = 1) -> dict:
+                devices: int = 1, between=None) -> dict:
     """Learning throughput of the JAX engine on ``setup`` (module docstring), its batch
-    split over ``devices`` devices."""
+    split over ``devices`` devices. ``between(r)``, if given, is called after timed run r:
+    ``bench_system`` runs a baseline there, so each JAX run has a baseline run next to it
+    under the same machine load."""
     batch = setup.cfg.batch
     kw = {"devices": devices} if devices > 1 else {}
     rounds = max(1, -(-episodes // batch))
@@ -139,6 +145,8 @@ def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
         res = learn(setup.task, setup.cfg, episodes, seed=seed + 1 + r, **kw)
         rates.append(res.episodes_per_s)
         slot_rates.append(res.steps * batch / res.seconds)
+        if between is not None:
+            between(r)
     eps = statistics.median(rates)
     system = setup.task.system
     substeps = int(getattr(system, "substeps", 1))
@@ -163,14 +171,16 @@ def _baseline_summary(res: dict) -> dict:
 
 
 def measure_numpy(setup, episodes: int, repeats: int = 3, compact: bool = True,
-                  seed: int = 0) -> dict | None:
+                  seed: int = 0, runs: list | None = None) -> dict | None:
     """``numpy_vectorized`` on ``setup`` at its batch: median of ``repeats`` runs of
-    ``episodes`` episodes from fresh tables (as the JAX runs)."""
+    ``episodes`` episodes from fresh tables (as the JAX runs), or of the given ``runs``
+    (results of ``numpy_vectorized`` made elsewhere, e.g. between the JAX runs)."""
     bl = load_baselines()
     if bl is None or setup.name not in ("compass-walker", "cubic"):
         return None
-    runs = [bl.numpy_vectorized(setup, episodes, seed=seed + r, compact=compact)
-            for r in range(repeats)]
+    if runs is None:
+        runs = [bl.numpy_vectorized(setup, episodes, seed=seed + r, compact=compact)
+                for r in range(repeats)]
     best = sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
     out = _baseline_summary(best)
     out["runs_episodes_per_s"] = [r["episodes_per_s"] for r in runs]
@@ -288,6 +298,11 @@ def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
     }
 
 
+def _recorder(run, setup, episodes: int, seed: int, out: list):
+    """``r -> out.append(run(setup, episodes, seed=seed + r))``: a baseline run per call."""
+    return lambda r: out.append(run(setup, episodes, seed=seed + r))
+
+
 def check_devices(devices: int) -> None:
     """Refuse a device count this process cannot run (before any measurement)."""
     if not isinstance(devices, int) or devices < 1:
@@ -349,10 +364,18 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
         setup = bench_setup(name, b, **kw)
         if b % devices:
             raise ValueError(f"batch {b} must be divisible by devices ({devices})")
-        rec = measure_jax(setup, episodes, repeats, seed, devices)
+        bl = load_baselines() if baselines and name in ("compass-walker", "cubic") else None
+        n_np = max(1, -(-episodes // b)) * b  # the JAX runs' episodes (whole batches)
+        np_runs = []  # NumPy run r right after JAX run r: under the same machine load
+        between = None if bl is None else _recorder(bl.numpy_vectorized, setup, n_np, seed,
+                                                    np_runs)
+        rec = measure_jax(setup, episodes, repeats, seed, devices, between)
         if baselines:
-            n_np = rec["episodes_per_run"]
-            rec["numpy_vectorized"] = measure_numpy(setup, n_np, repeats, True, seed)
+            rec["numpy_vectorized"] = measure_numpy(setup, n_np, repeats, True, seed,
+                                                    runs=np_runs or None)
+            if np_runs:
+                rec["paired_ratios"] = [j / n["episodes_per_s"] for j, n in
+                                        zip(rec["runs_episodes_per_s"], np_runs, strict=True)]
             if full_horizon_baseline:
                 rec["numpy_vectorized_full_horizon"] = measure_numpy(setup, n_np, 1, False,
                                                                      seed)
