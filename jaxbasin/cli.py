@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -116,19 +117,47 @@ def make_setup(system: str, *, grid=None, passive=False, batch=None, horizon=Non
     return ex.walker_setup(passive=passive, **kw)
 
 
+class StopAtChunk:
+    """While active, Ctrl-C (SIGINT) asks the run to stop at the end of the current chunk,
+    once its checkpoint is written; a second Ctrl-C interrupts at once.
+
+    Python's own KeyboardInterrupt is raised wherever the interpreter happens to be and can
+    be lost there (in a finalizer it is only printed as "Exception ignored"): once, in CI,
+    the CLI's Ctrl-C test saw a run go on to the end after its interrupt (the cause was not
+    pinned down). A flag read between chunks cannot be lost."""
+
+    def __enter__(self):
+        self.requested = False
+        self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self._previous)
+        return False
+
+
 class Progress:
     """A one-line progress bar on stderr: episodes, episodes/s, running basin size; also
-    writes the checkpoint after every chunk."""
+    writes the checkpoint after every chunk, then stops the run (``KeyboardInterrupt``, which
+    ``learn`` turns into an interrupted result) if ``stop`` says Ctrl-C was pressed."""
 
-    def __init__(self, total, eps, checkpoint=None, stream=sys.stderr, quiet=False):
+    def __init__(self, total, eps, checkpoint=None, stream=sys.stderr, quiet=False,
+                 stop: StopAtChunk | None = None):
         self.total, self.eps, self.checkpoint = total, eps, checkpoint
-        self.stream, self.quiet = stream, quiet
+        self.stream, self.quiet, self.stop = stream, quiet, stop
 
     def __call__(self, q, done, seconds, state):
         from jaxbasin.learn.qlearning import basin_size
 
         if self.checkpoint is not None:
             self.checkpoint(state, done)
+        if self.stop is not None and self.stop.requested and done < self.total:
+            raise KeyboardInterrupt
         if self.quiet:
             return
         frac = done / self.total
@@ -199,11 +228,12 @@ def cmd_learn(args) -> int:
     settings = {**setup.settings(), "episodes": episodes}
     state = _load_checkpoint(out, settings, args.seed) if args.resume else None
     # In a multi-process run every process learns; process 0 alone reports and writes.
-    progress = Progress(episodes, setup.cfg.eps, quiet=args.json or not lead,
-                        checkpoint=(lambda st, d: _save_checkpoint(out, settings, args.seed,
-                                                                   st, d)) if lead else None)
-    result = learn(setup.task, setup.cfg, episodes, seed=args.seed, state=state,
-                   on_chunk=progress, devices=args.devices)
+    with StopAtChunk() as stop:
+        progress = Progress(episodes, setup.cfg.eps, quiet=args.json or not lead, stop=stop,
+                            checkpoint=(lambda st, d: _save_checkpoint(
+                                out, settings, args.seed, st, d)) if lead else None)
+        result = learn(setup.task, setup.cfg, episodes, seed=args.seed, state=state,
+                       on_chunk=progress, devices=args.devices)
     if not lead:
         return 0
     if result.interrupted:

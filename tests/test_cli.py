@@ -41,3 +41,29 @@ def test_bench_multi_surface_ball_json_and_table(capsys):
     assert main(argv + ["--no-baselines"]) == 0
     out = capsys.readouterr().out
     assert "M2->3" in out and "JAX ep/s" in out and "ratios: -" in out
+
+
+def test_ctrl_c_stops_at_the_next_chunk_after_its_checkpoint():
+    """StopAtChunk turns SIGINT into a flag; Progress writes the chunk's checkpoint, then
+    stops the run — unless that chunk finished it."""
+    import io
+    import os
+    import signal
+
+    import numpy as np
+
+    from jaxbasin.cli import Progress, StopAtChunk
+
+    saved = []
+    q = np.zeros((1, 4, 2), np.float32)
+    with StopAtChunk() as stop:
+        progress = Progress(100, 0.01, checkpoint=lambda st, d: saved.append(d),
+                            stream=io.StringIO(), stop=stop)
+        progress(q, 10, 1.0, {})  # no Ctrl-C yet: goes on
+        os.kill(os.getpid(), signal.SIGINT)  # handled: sets the flag, raises nothing
+        assert stop.requested
+        with pytest.raises(KeyboardInterrupt):
+            progress(q, 20, 2.0, {})
+        progress(q, 100, 3.0, {})  # the last chunk: the run is complete, no interrupt
+    assert saved == [10, 20, 100]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
