@@ -119,16 +119,15 @@ def make_setup(system: str, *, grid=None, passive=False, batch=None, horizon=Non
 
 class StopAtChunk:
     """While active, Ctrl-C (SIGINT) asks the run to stop at the end of the current chunk,
-    once its checkpoint is written; a second Ctrl-C interrupts at once.
-
-    Python's own KeyboardInterrupt is raised wherever the interpreter happens to be and can
-    be lost there (in a finalizer it is only printed as "Exception ignored"): once, in CI,
-    the CLI's Ctrl-C test saw a run go on to the end after its interrupt (the cause was not
-    pinned down). A flag read between chunks cannot be lost."""
+    once its checkpoint is written, so an interrupted run always ends on a checkpoint; a
+    second Ctrl-C interrupts at once. A process that was started with SIGINT ignored (a
+    background job of a script, CI runners) keeps ignoring it, as Python itself does."""
 
     def __enter__(self):
         self.requested = False
-        self._previous = signal.signal(signal.SIGINT, self._handle)
+        self._previous = signal.getsignal(signal.SIGINT)
+        if self._previous is not signal.SIG_IGN:
+            signal.signal(signal.SIGINT, self._handle)
         return self
 
     def _handle(self, signum, frame):
@@ -137,7 +136,8 @@ class StopAtChunk:
         self.requested = True
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
+        if self._previous is not signal.SIG_IGN:
+            signal.signal(signal.SIGINT, self._previous)
         return False
 
 

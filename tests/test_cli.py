@@ -56,14 +56,23 @@ def test_ctrl_c_stops_at_the_next_chunk_after_its_checkpoint():
 
     saved = []
     q = np.zeros((1, 4, 2), np.float32)
-    with StopAtChunk() as stop:
-        progress = Progress(100, 0.01, checkpoint=lambda st, d: saved.append(d),
-                            stream=io.StringIO(), stop=stop)
-        progress(q, 10, 1.0, {})  # no Ctrl-C yet: goes on
-        os.kill(os.getpid(), signal.SIGINT)  # handled: sets the flag, raises nothing
-        assert stop.requested
-        with pytest.raises(KeyboardInterrupt):
-            progress(q, 20, 2.0, {})
-        progress(q, 100, 3.0, {})  # the last chunk: the run is complete, no interrupt
-    assert saved == [10, 20, 100]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        with StopAtChunk() as stop:
+            progress = Progress(100, 0.01, checkpoint=lambda st, d: saved.append(d),
+                                stream=io.StringIO(), stop=stop)
+            progress(q, 10, 1.0, {})  # no Ctrl-C yet: goes on
+            os.kill(os.getpid(), signal.SIGINT)  # handled: sets the flag, raises nothing
+            assert stop.requested
+            with pytest.raises(KeyboardInterrupt):
+                progress(q, 20, 2.0, {})
+            progress(q, 100, 3.0, {})  # the last chunk: the run is complete, no interrupt
+        assert saved == [10, 20, 100]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+        # A process started with SIGINT ignored keeps ignoring it.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with StopAtChunk():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -250,11 +250,20 @@ def test_cli_ctrl_c_then_resume_equals_an_uninterrupted_run(tmp_path):
     import time
 
     out = tmp_path / "run"
-    # Batch 64: ~10^5 steps of 4096 per checkpoint chunk, seconds of learning, so the
-    # interrupt lands mid-run (at batch 1024 the run now ends before it arrives).
+    # Batch 64: seconds of learning after the first checkpoint (chunks of 4096 steps), so
+    # the interrupt lands mid-run (measured: after ~22k of the 600k episodes).
     cmd = [sys.executable, "-m", "jaxbasin.cli", "learn", "cubic", "--episodes", "600000",
            "--batch", "64", "--out", str(out), "--seed", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # The child must not inherit an ignored SIGINT (CI runs the suite as a background job,
+    # which ignores it, and a CLI run there rightly ignores Ctrl-C too): it starts with
+    # Python's usual handler, as in a terminal.
+    as_in_a_terminal = [sys.executable, "-c",
+                        "import runpy, signal, sys; "
+                        "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                        "sys.argv = ['jaxbasin'] + sys.argv[1:]; "
+                        "runpy.run_module('jaxbasin.cli', run_name='__main__')"] + cmd[3:]
+    proc = subprocess.Popen(as_in_a_terminal, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     deadline = time.time() + 120
     while not (out / "checkpoint.json").exists() and time.time() < deadline:
         time.sleep(0.05)
