@@ -164,6 +164,11 @@ def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
     }
 
 
+def _median_run(runs: list) -> dict:
+    """The run of median episodes/s (the upper middle one for an even count)."""
+    return sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
+
+
 def _baseline_summary(res: dict) -> dict:
     return {"episodes_per_s": res["episodes_per_s"], "episodes": res["episodes"],
             "seconds": res["seconds"], "batch": res["batch"],
@@ -181,7 +186,7 @@ def measure_numpy(setup, episodes: int, repeats: int = 3, compact: bool = True,
     if runs is None:
         runs = [bl.numpy_vectorized(setup, episodes, seed=seed + r, compact=compact)
                 for r in range(repeats)]
-    best = sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
+    best = _median_run(runs)
     out = _baseline_summary(best)
     out["runs_episodes_per_s"] = [r["episodes_per_s"] for r in runs]
     out["compact"] = compact
@@ -244,7 +249,7 @@ def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
     batch = setup.mconfig().batch
     runs = [bl.numpy_mtable(setup, *subtask, episodes, batch=batch, seed=seed + r)
             for r in range(repeats)]
-    mid = sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
+    mid = _median_run(runs)
     return {"episodes_per_s": mid["episodes_per_s"], "episodes": mid["episodes"],
             "seconds": mid["seconds"], "batch": mid["batch"],
             "goal_hits_per_episode": mid["goal_hits"] / mid["episodes"],

@@ -117,12 +117,22 @@ def _hermite_coefficients(g0, d0, g1, d1, h):
     return g0, hd0, c2, c3
 
 
+def _cubic(c0, c1, c2, c3, s):
+    """p(s) = Σ c_k s^k (Horner)."""
+    return ((c3 * s + c2) * s + c1) * s + c0
+
+
+def _cubic_slope(c0, c1, c2, c3, s):
+    """p'(s)."""
+    return (3.0 * c3 * s + 2.0 * c2) * s + c1
+
+
 def _downward_bracket(c0, c1, c2, c3):
     """(found, lo, hi): the first monotone piece [lo, hi] of p(s) = Σ c_k s^k on [0, 1] that
     starts positive and ends non-positive (the pieces are split at p's critical points)."""
 
     def p(s):
-        return ((c3 * s + c2) * s + c1) * s + c0
+        return _cubic(c0, c1, c2, c3, s)
 
     # Critical points: 3 c3 s^2 + 2 c2 s + c1 = 0 (numerically stable quadratic formula).
     a, b, c = 3.0 * c3, 2.0 * c2, c1
@@ -165,10 +175,10 @@ def _root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
     shrinking bracket (bisection when Newton leaves it)."""
 
     def p(s):
-        return ((c3 * s + c2) * s + c1) * s + c0
+        return _cubic(c0, c1, c2, c3, s)
 
     def dp(s):
-        return (3.0 * c3 * s + 2.0 * c2) * s + c1
+        return _cubic_slope(c0, c1, c2, c3, s)
 
     plo, phi = p(lo), p(hi)
     denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
@@ -281,6 +291,16 @@ def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettin
     return xe + dt * fe, tau + dt
 
 
+def _freeze_where(defer, state: SimState, f0, out_state: SimState, out_f):
+    """Where ``defer``: the state frozen at the step's start with status ``_PENDING`` (its
+    terminal event is located once, in ``_finalize``) and its vector field ``f0``; else
+    (``out_state``, ``out_f``)."""
+    frozen = SimState(state.x, state.mode, jnp.asarray(_PENDING, jnp.int32), state.t,
+                      state.events)
+    out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
+    return out_state, jnp.where(defer, f0, out_f)
+
+
 def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
     """For systems with non-terminal events: integrate the remaining ``r`` of a step from
     ``state`` with one RK4 step, find its first event, and apply it if non-terminal (then the
@@ -309,9 +329,7 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
 
     # A terminal event: freeze at the start of the segment, locate at the decision's end.
     defer = has_event & terminal_kind
-    frozen = SimState(state.x, mode, jnp.asarray(_PENDING, jnp.int32), state.t, state.events)
-    out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
-    out_f = jnp.where(defer, f0, out_f)
+    out_state, out_f = _freeze_where(defer, state, f0, out_state, out_f)
     pending = (jnp.where(defer, event, -1), jnp.where(defer, tau, 0.0))
 
     # A non-terminal event: locate it, apply the reset, continue the rest of the step.
@@ -350,10 +368,8 @@ def _terminal_step(system, state: SimState, f0, u, h):
     if not system.terminal_events:  # no guards: a plain RK4 step
         return out_state, f1, None
     crossing = _crossing(system, mode, state.x, f0, x1, f1, h)
-    defer = _has_event(crossing)
-    frozen = SimState(state.x, mode, jnp.asarray(_PENDING, jnp.int32), state.t, state.events)
-    out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
-    return out_state, jnp.where(defer, f0, f1), crossing
+    out_state, out_f = _freeze_where(_has_event(crossing), state, f0, out_state, f1)
+    return out_state, out_f, crossing
 
 
 def _no_pending(system, x):
