@@ -321,10 +321,19 @@ def _pin_slots(slots: Slots, sharding) -> Slots:
     return jax.tree.map(pin, slots)
 
 
-def _start_states(task: Task, cfg: QConfig, seed, episode):
-    u = stream_uniform(seed, episode[:, None],
-                       2 * cfg.horizon + jnp.arange(task.sampler.n_uniforms)[None, :])
+def _start_uniforms(task: Task, cfg: QConfig, seed, episode):
+    """The start uniforms (B, n_uniforms) of episodes ``episode`` (B,)."""
+    return stream_uniform(seed, episode[:, None],
+                          2 * cfg.horizon + jnp.arange(task.sampler.n_uniforms)[None, :])
+
+
+def _states_from(task: Task, u):
+    """Start states (a batched ``SimState``) from start uniforms (B, n_uniforms)."""
     return jax.vmap(initial_state)(jax.vmap(task.sampler.sample)(u))
+
+
+def _start_states(task: Task, cfg: QConfig, seed, episode):
+    return _states_from(task, _start_uniforms(task, cfg, seed, episode))
 
 
 def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sharding=None):
@@ -339,6 +348,41 @@ def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sh
                   jnp.asarray(first_episode + cfg.batch, jnp.int32),
                   jnp.asarray(first_episode, jnp.int32))
     return _pin_slots(slots, sharding)
+
+
+def _unfused(needed, f, *args):
+    """``f(*args)`` computed apart from its consumers, or zeros of its shape where the
+    scalar ``needed`` is False.
+
+    XLA's CPU fusion evaluates a fused producer once per element its consumer *reads*
+    (profiled per fusion with ``jax.profiler`` on the compass-walker step, 12 ms):
+
+    - fused into the gather of 19-wide table rows, the next state's cell index (78
+      comparisons against the grid's edges) was recomputed for each of the 19 values: 2.4 ms;
+    - fused into the select of restarted states, the start uniforms' hashes were recomputed
+      per state component, in a loop that interleaves the components and is not
+      vectorized: 1.1 ms.
+
+    The branches of a ``lax.cond`` on a runtime predicate are compiled apart from the code
+    around them, so the result is materialized once (``optimization_barrier`` does not do
+    this: XLA's CPU pipeline removes it before fusion)."""
+    out = jax.eval_shape(f, *args)
+    return jax.lax.cond(needed, f,
+                        lambda *_: jax.tree.map(lambda o: jnp.zeros(o.shape, o.dtype), out),
+                        *args)
+
+
+def _prefix_sum(x, width: int = 256):
+    """Inclusive cumulative sum of the int32 vector ``x``: ``jnp.cumsum`` in two levels
+    (rows of ``width``, then the row totals). XLA's CPU cumsum of the whole 65536-slot
+    vector (a tree of reduce-windows) took 0.42 ms, two levels 0.18 ms; exact for
+    integers."""
+    n = x.shape[0]
+    if n <= width or n % width:
+        return jnp.cumsum(x)
+    rows = jnp.cumsum(x.reshape(-1, width), axis=1)
+    offsets = jnp.cumsum(rows[:, -1]) - rows[:, -1]
+    return (rows + offsets[:, None]).reshape(n)
 
 
 def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
@@ -367,7 +411,7 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
         seeding = slots.episode < cfg.seed_episodes
         a = jnp.where(seeding, jax.vmap(task.seed_policy)(st.x).astype(jnp.int32), a)
     st2 = jax.vmap(lambda s_, a_: decision_step(task.system, s_, a_, task.settings))(st, a)
-    s2 = task.grid.cell_index(st2.x)
+    s2 = _unfused(jnp.any(alive), task.grid.cell_index, st2.x)
     stopped = st2.status != RUNNING
     r = rewards_for(cfg, st2.status)
     q_next = jnp.max(q.at[:, s2].get(mode=_IN_BOUNDS), axis=-1)
@@ -387,7 +431,7 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     ret = slots.ret + jnp.where(alive, r[0], 0.0)
     t = slots.t + alive.astype(jnp.int32)
     ended = busy & (stopped | (t >= cfg.horizon))
-    rank = jnp.cumsum(ended.astype(jnp.int32)) - 1
+    rank = _prefix_sum(ended.astype(jnp.int32)) - 1
     n_ended = jnp.sum(ended.astype(jnp.int32))
     ended_return = jnp.sum(jnp.where(ended, ret, 0.0))
     if axis_name is not None:
@@ -398,7 +442,8 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
         ended_return = jax.lax.psum(ended_return, axis_name)
     new_episode = slots.next_episode + rank
     restart = ended & (new_episode < total_episodes)
-    fresh = _start_states(task, cfg, seed, jnp.where(restart, new_episode, 0))
+    fresh = _states_from(task, _unfused(jnp.any(restart), _start_uniforms, task, cfg, seed,
+                                        jnp.where(restart, new_episode, 0)))
     state = jax.tree.map(
         lambda a_, b_: jnp.where(restart.reshape(restart.shape + (1,) * (a_.ndim - 1)), a_, b_),
         fresh, st2)
