@@ -27,6 +27,8 @@ root (step 2's Newton iterations) and the accurate location run once at the end 
 decision. For a system whose events are all terminal, every step only tests *whether* a
 guard crosses. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both
 branches for every episode, so this keeps the rare work from being paid by all at every step.
+That test (with the step-end vector field and terminal sets) is compiled apart from the
+step's outputs (``_apart``): fused into each of them, XLA computed it four times.
 
 All functions are pure and work under ``jit`` and ``vmap``. Times are in the system's time
 unit (normalized time τ for the compass walker).
@@ -348,6 +350,18 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
     return out_state, out_f, remaining, pending
 
 
+def _apart(pred, f, *args):
+    """``f(*args)``, compiled apart from the code around it.
+
+    XLA's CPU fusion evaluates a fused producer once for every element its consumers read,
+    and each of the step's outputs (state, vector field, time, status) was its own fusion
+    recomputing the step-end vector field, terminal tests and crossing test. Both branches
+    of a ``lax.cond`` are ``f``, so the result never depends on ``pred``; a predicate that is
+    unknown at compile time (and unbatched) keeps the cond, whose results are materialized
+    once. With a compile-time constant XLA inlines the branch and fuses as before."""
+    return jax.lax.cond(pred, f, f, *args)
+
+
 def _terminal_step(system, state: SimState, f0, u, h):
     """One step for systems whose events all end the trajectory (or that have none).
 
@@ -363,12 +377,18 @@ def _terminal_step(system, state: SimState, f0, u, h):
         return system.vector_field(x, u, mode)
 
     x1 = rk4_step(f, state.x, h, k1=f0)
-    f1 = f(x1)
-    out_state = SimState(x1, mode, system.terminal(x1, mode), state.t + h, state.events)
     if not system.terminal_events:  # no guards: a plain RK4 step
-        return out_state, f1, None
-    crossing = _crossing(system, mode, state.x, f0, x1, f1, h)
-    out_state, out_f = _freeze_where(_has_event(crossing), state, f0, out_state, f1)
+        f1 = f(x1)
+        return SimState(x1, mode, system.terminal(x1, mode), state.t + h, state.events), f1, None
+
+    def tests(x0, f0, x1):
+        f1 = f(x1)
+        crossing = _crossing(system, mode, x0, f0, x1, f1, h)
+        return f1, system.terminal(x1, mode), crossing, _has_event(crossing)
+
+    f1, end_status, crossing, found = _apart(h > 0, tests, state.x, f0, x1)
+    out_state = SimState(x1, mode, end_status, state.t + h, state.events)
+    out_state, out_f = _freeze_where(found, state, f0, out_state, f1)
     return out_state, out_f, crossing
 
 
