@@ -303,10 +303,12 @@ def _freeze_where(defer, state: SimState, f0, out_state: SimState, out_f):
     return out_state, jnp.where(defer, f0, out_f)
 
 
-def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
+def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pred):
     """For systems with non-terminal events: integrate the remaining ``r`` of a step from
     ``state`` with one RK4 step, find its first event, and apply it if non-terminal (then the
-    caller continues the rest of the step) or defer it if terminal.
+    caller continues the rest of the step) or defer it if terminal. The detection and the
+    jump are each compiled apart (``_apart``, on the unbatched runtime predicate ``pred``)
+    from the outputs that select between them.
 
     Returns (state, f at the new state, time still to integrate in this step, pending
     (event index or -1, tau))."""
@@ -315,11 +317,14 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
     def f(x):
         return system.vector_field(x, u, mode)
 
-    x1 = rk4_step(f, state.x, r, k1=f0)
-    end_status = system.terminal(x1, mode)
-    f1 = f(x1)
-    has_event, event, s = _first_event(_crossing(system, mode, state.x, f0, x1, f1, r),
+    def detect(x0, f0, r):
+        x1 = rk4_step(f, x0, r, k1=f0)
+        f1 = f(x1)
+        found, event, s = _first_event(_crossing(system, mode, x0, f0, x1, f1, r),
                                        settings.root_iterations)
+        return x1, system.terminal(x1, mode), f1, found, event, s
+
+    x1, end_status, f1, has_event, event, s = _apart(pred, detect, state.x, f0, r)
     tau = s * r
     if settings.locate == "off":  # contrast: act as if the event happened at the step's end
         tau = r
@@ -336,14 +341,18 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings):
 
     # A non-terminal event: locate it, apply the reset, continue the rest of the step.
     apply = has_event & ~terminal_kind
-    xe, tau_e = locate_event(system, mode, u, state.x, f0, event, tau, settings)
-    if settings.locate == "off":
-        xe = x1
-    x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
-    mode_plus = jnp.asarray(mode_plus, jnp.int32)
-    f_plus = system.vector_field(x_plus, u, mode_plus)
-    jumped = SimState(x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
-                      state.t + tau_e, state.events + 1)
+    def jump(x0, f0, x1, event, tau):
+        xe, tau_e = locate_event(system, mode, u, x0, f0, event, tau, settings)
+        if settings.locate == "off":
+            xe = x1
+        x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
+        mode_plus = jnp.asarray(mode_plus, jnp.int32)
+        return (x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
+                system.vector_field(x_plus, u, mode_plus), tau_e)
+
+    x_plus, mode_plus, status_plus, f_plus, tau_e = _apart(pred, jump, state.x, f0, x1, event,
+                                                           tau)
+    jumped = SimState(x_plus, mode_plus, status_plus, state.t + tau_e, state.events + 1)
     out_state = jax.tree.map(lambda a, b: jnp.where(apply, a, b), jumped, out_state)
     out_f = jnp.where(apply, f_plus, out_f)
     remaining = jnp.where(apply, jnp.maximum(r - tau_e, 0.0), remaining)
@@ -421,7 +430,7 @@ def hybrid_step(system, state: SimState, f0, u, h, settings: IntegratorSettings)
 
         def body(c):
             st, fx, rem, _, n = c
-            st, fx, rem, pend = _segment(system, st, fx, u, rem, settings)
+            st, fx, rem, pend = _segment(system, st, fx, u, rem, settings, h > 0)
             return st, fx, rem, pend, n + 1
 
         init = (state, f0, jnp.asarray(h, state.t.dtype), _no_pending(system, state.x),
