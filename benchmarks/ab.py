@@ -4,11 +4,12 @@
     .venv/bin/python benchmarks/ab.py /tmp/jaxbasin-before . [--rounds 3] [--episodes N]
 
 Each round runs, for each tree in turn, a fresh Python process that imports ``jaxbasin`` from
-that tree and times ``learn`` on the thesis compass-walker setup (``walker_setup``; ``--batch``
-to change B) four times, printing the best episodes/s of the four (compile excluded). On this
-shared 2-core machine interference only ever slows a run, so the best of several runs and
-rounds that alternate A and B are what to compare; a single pair of runs is not. The learned
-basin size is printed too: two formulations of the same engine should agree on it.
+that tree and times ``learn`` on a bench setup (``jaxbasin.bench.bench_setup``: the thesis
+compass walker, or ``--system cubic``; ``--batch`` to change B) four times, printing the
+best episodes/s of the four (compile excluded). On this shared 2-core machine interference
+only ever slows a run, so the best of several runs and rounds that alternate A and B are what
+to compare; a single pair of runs is not. The learned basin size is printed too: two
+formulations of the same engine should agree on it.
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ import json, sys
 sys.path.insert(0, {tree!r})
 import jaxbasin
 assert jaxbasin.__file__.startswith({tree!r}), jaxbasin.__file__
-from jaxbasin.experiments.basins import walker_setup
+from jaxbasin.bench import bench_setup
 from jaxbasin.learn.qlearning import learn
-setup = walker_setup(batch={batch})
+setup = bench_setup({system!r}, {batch})
 runs = [learn(setup.task, setup.cfg, {episodes}, seed=0) for _ in range(4)]
 best = max(runs, key=lambda r: r.episodes_per_s)
 print(json.dumps({{"episodes_per_s": best.episodes_per_s, "steps": best.steps,
@@ -34,8 +35,9 @@ print(json.dumps({{"episodes_per_s": best.episodes_per_s, "steps": best.steps,
 """
 
 
-def run_tree(tree: str, episodes: int, batch: int) -> dict:
-    code = CHILD.format(tree=str(Path(tree).resolve()), episodes=episodes, batch=batch)
+def run_tree(tree: str, episodes: int, batch: int, system: str) -> dict:
+    code = CHILD.format(tree=str(Path(tree).resolve()), episodes=episodes, batch=batch,
+                        system=system)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -47,11 +49,13 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--episodes", type=int, default=1 << 21)
     ap.add_argument("--batch", type=int, default=65536)
+    ap.add_argument("--system", default="compass-walker", choices=("compass-walker", "cubic"),
+                    help="the bench setup to learn (cubic: the controlled cubic system)")
     args = ap.parse_args()
     best = {t: 0.0 for t in args.trees}
     for r in range(args.rounds):
         for tree in args.trees:
-            rec = run_tree(tree, args.episodes, args.batch)
+            rec = run_tree(tree, args.episodes, args.batch, args.system)
             best[tree] = max(best[tree], rec["episodes_per_s"])
             print(f"round {r + 1} {tree}: {rec['episodes_per_s']:,.0f} episodes/s "
                   f"({rec['steps']} steps, basin {rec['basin_cells']} cells)", flush=True)

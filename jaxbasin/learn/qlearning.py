@@ -372,19 +372,6 @@ def _unfused(needed, f, *args):
                         *args)
 
 
-def _prefix_sum(x, width: int = 256):
-    """Inclusive cumulative sum of the int32 vector ``x``: ``jnp.cumsum`` in two levels
-    (rows of ``width``, then the row totals). XLA's CPU cumsum of the whole 65536-slot
-    vector (a tree of reduce-windows) took 0.42 ms, two levels 0.18 ms; exact for
-    integers."""
-    n = x.shape[0]
-    if n <= width or n % width:
-        return jnp.cumsum(x)
-    rows = jnp.cumsum(x.reshape(-1, width), axis=1)
-    offsets = jnp.cumsum(rows[:, -1]) - rows[:, -1]
-    return (rows + offsets[:, None]).reshape(n)
-
-
 def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
                axis_name: str | None = None, tally: Tally | None = None):
     """One decision of every slot, the table update, and restarts of the ended slots.
@@ -431,7 +418,7 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     ret = slots.ret + jnp.where(alive, r[0], 0.0)
     t = slots.t + alive.astype(jnp.int32)
     ended = busy & (stopped | (t >= cfg.horizon))
-    rank = _prefix_sum(ended.astype(jnp.int32)) - 1
+    rank = jnp.cumsum(ended.astype(jnp.int32)) - 1
     n_ended = jnp.sum(ended.astype(jnp.int32))
     ended_return = jnp.sum(jnp.where(ended, ret, 0.0))
     if axis_name is not None:
