@@ -54,7 +54,6 @@ def main():
     st = slots.state
     s = task.grid.cell_index(st.x)
     a = jnp.full((batch,), 3, jnp.int32)
-    decide = jax.vmap(lambda s_, a_: decision_step(walker, s_, a_, task.settings))
 
     def plain_rk4(x, act):
         u, h = walker.actions[act], walker.interval / walker.substeps
@@ -71,11 +70,16 @@ def main():
                                              jnp.ones(batch, bool), 0.5, tally)
         return jax.lax.fori_loop(0, N, body, (q, ql._empty_tally(q, s)))[0]
 
-    whole = jax.jit(lambda q, sl: ql._run_steps_local(task, cfg, q, sl, seed, 10**9, N)[:2])
+    # The task is a jit argument, as in ``learn``: closed over, its parameters would be
+    # compile-time constants and ``hybrid._apart`` would be inlined (fused as before).
+    whole = jax.jit(lambda task, q, sl: ql._run_steps_local(task, cfg, q, sl, seed, 10**9,
+                                                            N)[:2])
     parts = {
-        "learn_step (whole)": (lambda: best_ms(whole, q, slots)),
+        "learn_step (whole)": (lambda: best_ms(whole, task, q, slots)),
         "decision_step (vmapped)": (lambda: best_ms(
-            looped(lambda i, st: decide(st, a + i % 2).x), st)),
+            looped(lambda i, w, st: jax.vmap(
+                lambda s_, a_: decision_step(w, s_, a_, task.settings))(st, a + i % 2).x),
+            walker, st)),
         "plain RK4, same evaluations": (lambda: best_ms(
             looped(lambda i, x: jax.vmap(plain_rk4)(x, a + i % 2)), st.x)),
         "cell indices (x2 per step)": (lambda: 2 * best_ms(
