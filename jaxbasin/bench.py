@@ -204,13 +204,16 @@ def measure_scipy(setup, episodes: int, seed: int = 0) -> dict | None:
     return out
 
 
-def mtable_setup(batch: int, episodes: int, horizon: int | None = None):
+def mtable_setup(batch: int, episodes: int, horizon: int | None = None,
+                 transition: str = "integrator"):
     """The ``MultiSurfaceSetup`` benchmarked for ``multi-surface-ball``: connect's defaults
-    with the given batch, episodes per run and horizon (default 1)."""
+    with the given batch, episodes per run, horizon (default 1) and flight ``transition``
+    ('integrator', the hybrid RK4 of connect; 'closed_form', the exact apex map, which
+    leaves the M-table logic alone to be timed)."""
     from jaxbasin.experiments.multi_surface import MultiSurfaceSetup
 
     kw = {} if horizon is None else {"horizon": horizon}
-    return MultiSurfaceSetup(batch=batch, episodes=episodes, **kw)
+    return MultiSurfaceSetup(batch=batch, episodes=episodes, transition=transition, **kw)
 
 
 def measure_jax_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
@@ -258,7 +261,8 @@ def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
 
 def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
                  episodes: int | None = None, baselines: bool = True,
-                 horizon: int | None = None, seed: int = 0) -> dict:
+                 horizon: int | None = None, seed: int = 0,
+                 transition: str = "integrator") -> dict:
     """``bench_system("multi-surface-ball", ...)``: JAX ``learn_mtable`` against the NumPy
     bitset learner, per batch, in the same process (module docstring). Returns a record
     with the keys of ``bench_system``'s (``slope``, ``interval``, ``substeps`` None) plus
@@ -271,7 +275,7 @@ def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
     episodes = episodes or DEFAULT_EPISODES[MTABLE_SYSTEM]
     per_batch, setup = [], None
     for b in batches:
-        setup = mtable_setup(b, episodes, horizon)
+        setup = mtable_setup(b, episodes, horizon, transition)
         rec = measure_jax_mtable(setup, episodes, repeats, seed)
         if baselines:
             rec["numpy_bitset"] = measure_numpy_mtable(setup, rec["episodes_per_run"],
@@ -329,7 +333,8 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
                  episodes: int | None = None, scipy_episodes: int | None = None,
                  baselines: bool = True, full_horizon_baseline: bool = True,
                  slope: float = 0.009, interval: float = THESIS_INTERVAL, substeps: int = 4,
-                 horizon: int | None = None, seed: int = 0) -> dict:
+                 horizon: int | None = None, seed: int = 0,
+                 transition: str = "integrator") -> dict:
     """Benchmark one system: JAX learning throughput per batch, baselines in the same run.
 
     Args:
@@ -344,6 +349,7 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
       full_horizon_baseline: also NumPy without dropping finished episodes.
       slope, interval, substeps, horizon: compass-walker settings (default: the thesis's:
         γ = 0.009, 0.3132 τ, 4 RK4 substeps, 10 decisions).
+      transition: multi-surface-ball flights, 'integrator' or 'closed_form' (both sides).
 
     Returns a dict: ``system``, ``episodes_per_s`` and ``batch`` of the fastest batch,
     ``baselines`` ({'scipy_per_episode', 'numpy_vectorized'} episodes/s, NumPy at that
@@ -360,7 +366,8 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
         raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
     if name == MTABLE_SYSTEM:
         return bench_mtable(batches, devices, repeats, episodes=episodes,
-                            baselines=baselines, horizon=horizon, seed=seed)
+                            baselines=baselines, horizon=horizon, seed=seed,
+                            transition=transition)
     episodes = episodes or DEFAULT_EPISODES[name]
     kw = {"slope": slope, "interval": interval, "substeps": substeps, "horizon": horizon}
     per_batch = []

@@ -40,6 +40,10 @@ def add_bench_parser(subparsers) -> None:
     p.add_argument("--substeps", type=int, default=4, help="RK4 substeps per decision")
     p.add_argument("--horizon", type=int,
                    help="decisions per episode (default 10 / 20; multi-surface-ball: 1)")
+    p.add_argument("--flight", choices=("integrator", "closed_form"), default="integrator",
+                   help="multi-surface-ball flights, on both sides: the hybrid integrator "
+                        "(default, as connect) or the exact apex map (times the M-table "
+                        "logic alone)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=cmd_bench)
 
@@ -62,7 +66,7 @@ def cmd_bench(args) -> int:
                            scipy_episodes=args.scipy_episodes,
                            baselines=not args.no_baselines, slope=args.slope,
                            interval=args.interval, substeps=args.substeps,
-                           horizon=args.horizon)
+                           horizon=args.horizon, transition=args.flight)
         records.append(rec)
         if not args.json:
             _print_record(rec)

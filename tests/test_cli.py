@@ -41,6 +41,14 @@ def test_bench_multi_surface_ball_json_and_table(capsys):
     assert main(argv + ["--no-baselines"]) == 0
     out = capsys.readouterr().out
     assert "M2->3" in out and "JAX ep/s" in out and "ratios: -" in out
+    # --flight closed_form: both sides use the exact apex map; the goal hits must still
+    # agree, and the record says which flight was timed.
+    assert main(argv + ["--flight", "closed_form", "--json"]) == 0
+    (rec,) = json.loads(capsys.readouterr().out)
+    assert rec["transition"] == "closed_form"
+    (row,) = rec["per_batch"]
+    assert row["goal_hits_per_episode"] == pytest.approx(
+        row["numpy_bitset"]["goal_hits_per_episode"], abs=0.15)
 
 
 def test_ctrl_c_stops_at_the_next_chunk_after_its_checkpoint():
