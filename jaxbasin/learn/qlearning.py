@@ -194,7 +194,7 @@ def apply_updates(q, flat, delta, active, alpha, rule: str = "scatter"):
     one after another in slot order, so the sums are the same on every run and, because
     every device applies the same gathered writes, on any device split (tested). On
     accelerators, where scatter-adds race, use "sorted", whose order is fixed by
-    construction; on this CPU it was 1.4× slower overall (``benchmarks/update_rule.py``).
+    construction; on this CPU it was 2.4× slower overall (``benchmarks/update_rule.py``).
     """
     if rule == "scatter":
         return _apply_updates_scatter(q, flat, delta, active, alpha, _empty_tally(q, flat))[0]
