@@ -71,7 +71,7 @@ def main():
         return jax.lax.fori_loop(0, N, body, (q, ql._empty_tally(q, s)))[0]
 
     # The task is a jit argument, as in ``learn``: closed over, its parameters would be
-    # compile-time constants and ``hybrid._apart`` would be inlined (fused as before).
+    # compile-time constants and ``jaxbasin.fusion.apart`` would be inlined (fused as before).
     whole = jax.jit(lambda task, q, sl: ql._run_steps_local(task, cfg, q, sl, seed, 10**9,
                                                             N)[:2])
     parts = {

@@ -45,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbasin.fusion import apart
 from jaxbasin.learn.grid import Grid
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.simulate.decision import decision_step
@@ -350,28 +351,6 @@ def init_slots(task: Task, cfg: QConfig, seed, first_episode, total_episodes, sh
     return _pin_slots(slots, sharding)
 
 
-def _unfused(needed, f, *args):
-    """``f(*args)`` computed apart from its consumers, or zeros of its shape where the
-    scalar ``needed`` is False.
-
-    XLA's CPU fusion evaluates a fused producer once per element its consumer *reads*
-    (profiled per fusion with ``jax.profiler`` on the compass-walker step, 12 ms):
-
-    - fused into the gather of 19-wide table rows, the next state's cell index (78
-      comparisons against the grid's edges) was recomputed for each of the 19 values: 2.4 ms;
-    - fused into the select of restarted states, the start uniforms' hashes were recomputed
-      per state component, in a loop that interleaves the components and is not
-      vectorized: 1.1 ms.
-
-    The branches of a ``lax.cond`` on a runtime predicate are compiled apart from the code
-    around them, so the result is materialized once (``optimization_barrier`` does not do
-    this: XLA's CPU pipeline removes it before fusion)."""
-    out = jax.eval_shape(f, *args)
-    return jax.lax.cond(needed, f,
-                        lambda *_: jax.tree.map(lambda o: jnp.zeros(o.shape, o.dtype), out),
-                        *args)
-
-
 def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
                axis_name: str | None = None, tally: Tally | None = None):
     """One decision of every slot, the table update, and restarts of the ended slots.
@@ -398,7 +377,8 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
         seeding = slots.episode < cfg.seed_episodes
         a = jnp.where(seeding, jax.vmap(task.seed_policy)(st.x).astype(jnp.int32), a)
     st2 = jax.vmap(lambda s_, a_: decision_step(task.system, s_, a_, task.settings))(st, a)
-    s2 = _unfused(jnp.any(alive), task.grid.cell_index, st2.x)
+    # Apart from the gather below, which recomputed it per table value read (jaxbasin.fusion).
+    s2 = apart(jnp.any(alive), task.grid.cell_index, st2.x, skip=True)
     stopped = st2.status != RUNNING
     r = rewards_for(cfg, st2.status)
     q_next = jnp.max(q.at[:, s2].get(mode=_IN_BOUNDS), axis=-1)
@@ -429,8 +409,9 @@ def learn_step(task: Task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
         ended_return = jax.lax.psum(ended_return, axis_name)
     new_episode = slots.next_episode + rank
     restart = ended & (new_episode < total_episodes)
-    fresh = _states_from(task, _unfused(jnp.any(restart), _start_uniforms, task, cfg, seed,
-                                        jnp.where(restart, new_episode, 0)))
+    # Apart from the select below, which recomputed the hashes per state component.
+    fresh = _states_from(task, apart(jnp.any(restart), _start_uniforms, task, cfg, seed,
+                                     jnp.where(restart, new_episode, 0), skip=True))
     state = jax.tree.map(
         lambda a_, b_: jnp.where(restart.reshape(restart.shape + (1,) * (a_.ndim - 1)), a_, b_),
         fresh, st2)

@@ -28,7 +28,8 @@ decision. For a system whose events are all terminal, every step only tests *whe
 guard crosses. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both
 branches for every episode, so this keeps the rare work from being paid by all at every step.
 That test (with the step-end vector field and terminal sets) is compiled apart from the
-step's outputs (``_apart``): fused into each of them, XLA computed it four times.
+step's outputs (``jaxbasin.fusion.apart``): fused into each of them, XLA computed it four
+times.
 
 All functions are pure and work under ``jit`` and ``vmap``. Times are in the system's time
 unit (normalized time τ for the compass walker).
@@ -41,6 +42,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
+from jaxbasin.fusion import apart
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.systems.base import RUNNING, ZENO
 
@@ -307,8 +309,8 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
     """For systems with non-terminal events: integrate the remaining ``r`` of a step from
     ``state`` with one RK4 step, find its first event, and apply it if non-terminal (then the
     caller continues the rest of the step) or defer it if terminal. The detection and the
-    jump are each compiled apart (``_apart``, on the unbatched runtime predicate ``pred``)
-    from the outputs that select between them.
+    jump are each compiled apart (``jaxbasin.fusion.apart``, on the unbatched runtime
+    predicate ``pred``) from the outputs that select between them.
 
     Returns (state, f at the new state, time still to integrate in this step, pending
     (event index or -1, tau))."""
@@ -324,7 +326,7 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
                                        settings.root_iterations)
         return x1, system.terminal(x1, mode), f1, found, event, s
 
-    x1, end_status, f1, has_event, event, s = _apart(pred, detect, state.x, f0, r)
+    x1, end_status, f1, has_event, event, s = apart(pred, detect, state.x, f0, r)
     tau = s * r
     if settings.locate == "off":  # contrast: act as if the event happened at the step's end
         tau = r
@@ -350,25 +352,13 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
         return (x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
                 system.vector_field(x_plus, u, mode_plus), tau_e)
 
-    x_plus, mode_plus, status_plus, f_plus, tau_e = _apart(pred, jump, state.x, f0, x1, event,
+    x_plus, mode_plus, status_plus, f_plus, tau_e = apart(pred, jump, state.x, f0, x1, event,
                                                            tau)
     jumped = SimState(x_plus, mode_plus, status_plus, state.t + tau_e, state.events + 1)
     out_state = jax.tree.map(lambda a, b: jnp.where(apply, a, b), jumped, out_state)
     out_f = jnp.where(apply, f_plus, out_f)
     remaining = jnp.where(apply, jnp.maximum(r - tau_e, 0.0), remaining)
     return out_state, out_f, remaining, pending
-
-
-def _apart(pred, f, *args):
-    """``f(*args)``, compiled apart from the code around it.
-
-    XLA's CPU fusion evaluates a fused producer once for every element its consumers read,
-    and each of the step's outputs (state, vector field, time, status) was its own fusion
-    recomputing the step-end vector field, terminal tests and crossing test. Both branches
-    of a ``lax.cond`` are ``f``, so the result never depends on ``pred``; a predicate that is
-    unknown at compile time (and unbatched) keeps the cond, whose results are materialized
-    once. With a compile-time constant XLA inlines the branch and fuses as before."""
-    return jax.lax.cond(pred, f, f, *args)
 
 
 def _terminal_step(system, state: SimState, f0, u, h):
@@ -395,7 +385,7 @@ def _terminal_step(system, state: SimState, f0, u, h):
         crossing = _crossing(system, mode, x0, f0, x1, f1, h)
         return f1, system.terminal(x1, mode), crossing, _has_event(crossing)
 
-    f1, end_status, crossing, found = _apart(h > 0, tests, state.x, f0, x1)
+    f1, end_status, crossing, found = apart(h > 0, tests, state.x, f0, x1)
     out_state = SimState(x1, mode, end_status, state.t + h, state.events)
     out_state, out_f = _freeze_where(found, state, f0, out_state, f1)
     return out_state, out_f, crossing
