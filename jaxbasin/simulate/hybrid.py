@@ -20,16 +20,21 @@ One integrator serves every continuous system. Per step of size ``h``:
    times per step. Exceeding that bound (a Zeno accumulation) stops the trajectory with
    status ``ZENO`` instead of hanging.
 
+Enabling conditions (``guard_enabled``: the walker's heel strike needs the swing foot in
+front) are tested *at the crossing*, on the step's Hermite-interpolated state at the cubic's
+root, never at the step's ends: a crossing whose conditions fail there is not an event and
+integration continues through it. Before a reset is applied, the located event state is
+tested against the terminal sets: a trajectory that entered one earlier in the step (the
+walker's stance foot lifting off just before a heel strike) ends there, it does not jump.
+
 Events a system declares always terminal (``terminal_events``, e.g. a heel strike that ends
-a learning episode) are not located inside the vmapped substep loop: the trajectory is frozen
-at the start of the step and the step's guard values are stored (``Crossing``); the cubic's
-root (step 2's Newton iterations) and the accurate location run once at the end of the
-decision. For a system whose events are all terminal, every step only tests *whether* a
-guard crosses. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both
-branches for every episode, so this keeps the rare work from being paid by all at every step.
-That test (with the step-end vector field and terminal sets) is compiled apart from the
-step's outputs (``jaxbasin.fusion.apart``): fused into each of them, XLA computed it four
-times.
+a learning episode) are not *located* inside the vmapped substep loop: the trajectory is
+frozen at the start of the step and the step's crossing is stored (``Crossing``); the
+accurate location (an RK4 re-integration and a Newton correction) runs once at the end of
+the decision. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both branches for
+every episode, so this keeps the rare work from being paid by all at every step. The step's
+test (step-end vector field, crossing, terminal sets) is compiled apart from the step's
+outputs (``jaxbasin.fusion.apart``): fused into each of them, XLA computed it four times.
 
 All functions are pure and work under ``jit`` and ``vmap``. Times are in the system's time
 unit (normalized time τ for the compass walker).
@@ -131,9 +136,11 @@ def _cubic_slope(c0, c1, c2, c3, s):
     return (3.0 * c3 * s + 2.0 * c2) * s + c1
 
 
-def _downward_bracket(c0, c1, c2, c3):
+def _downward_bracket(c0, c1, c2, c3, on_guard: bool = True):
     """(found, lo, hi): the first monotone piece [lo, hi] of p(s) = Σ c_k s^k on [0, 1] that
-    starts positive and ends non-positive (the pieces are split at p's critical points)."""
+    starts positive and ends non-positive (the pieces are split at p's critical points), or
+    with ``on_guard``, [0, 0] where p(0) = 0 and p turns negative at once (a state on the
+    guard, moving or accelerating inward)."""
 
     def p(s):
         return _cubic(c0, c1, c2, c3, s)
@@ -164,6 +171,13 @@ def _downward_bracket(c0, c1, c2, c3):
         found = found | piece
         lo = jnp.where(piece, breaks[i], lo)
         hi = jnp.where(piece, breaks[i + 1], hi)
+    # A state exactly on the guard and moving inward (p(0) = 0, p'(0) < 0) crosses at s = 0:
+    # a ball resting at x = 0 with x' < 0 bounces instead of falling through the floor.
+    if on_guard:  # p(0) = 0 and p < 0 just after: the first non-zero coefficient is < 0
+        at_start = (c0 == 0) & ((c1 < 0) | ((c1 == 0) & ((c2 < 0) | ((c2 == 0) & (c3 < 0)))))
+        found = found | at_start
+        lo = jnp.where(at_start, zero, lo)
+        hi = jnp.where(at_start, zero, hi)
     return found, lo, hi
 
 
@@ -205,73 +219,119 @@ def _root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
     return s
 
 
-def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8):
-    """First s in (0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
+def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8, on_guard: bool = True):
+    """First s in [0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
 
     Arguments are guard values and time derivatives at both ends of a step of size ``h``
     (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
     The cubic is split at its critical points into monotone pieces; the first piece that
     starts positive and ends non-positive holds the root, found by Newton steps kept inside
-    the bracket (bisection when Newton leaves it).
+    the bracket (bisection when Newton leaves it). With ``on_guard`` (static), a guard that
+    is exactly 0 at the step's start and decreasing crosses at s = 0.
     """
     c = _hermite_coefficients(g0, d0, g1, d1, h)
-    found, lo, hi = _downward_bracket(*c)
+    found, lo, hi = _downward_bracket(*c, on_guard=on_guard)
     return found, _root_in_bracket(*c, lo, hi, iterations)
+
+
+def hermite_state(x0, f0, x1, f1, h, s):
+    """State at fraction ``s`` of a step ``x0 -> x1`` of size ``h`` by cubic Hermite
+    interpolation (``f`` the vector field at both ends): exact for cubic motion, error
+    O(h^4) otherwise. Used to test a guard's enabling conditions at its crossing."""
+    s2, s3 = s * s, s * s * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * x0 + (h * (s3 - 2.0 * s2 + s)) * f0
+            + (3.0 * s2 - 2.0 * s3) * x1 + (h * (s3 - s2)) * f1)
+
+
+def contact_guards(system, k: int) -> tuple[bool, ...]:
+    """Per guard, whether it is a *contact* (``system.contact_guards``; default all True): a
+    state exactly on a contact guard and moving inward (g = 0, dg/dt < 0 at a step's start)
+    is an event at once — a ball at x = 0 with x' < 0 bounces rather than falling through
+    the floor. A guard that only marks a crossing (the multi-surface ball's apex, where its
+    decisions are taken and its flights start) is not crossed by a state that starts on it."""
+    flags = tuple(bool(f) for f in getattr(system, "contact_guards", (True,) * k))
+    if len(flags) != k:
+        raise ValueError(f"contact_guards must have one flag per guard ({k}), got {flags}")
+    return flags
 
 
 @pytree_dataclass
 class Crossing:
-    """The guards of one step, enough to find its first event later: values ``g0``, ``g1``
-    and time derivatives ``d0``, ``d1`` at both ends (k,), the enabling test (k,) bool and
-    the step size ``h``."""
+    """The guards of one step, enough to locate its first event later: values ``g0``, ``g1``
+    and time derivatives ``d0``, ``d1`` at both ends (k,), ``hit`` (k,) bool (the guard
+    crosses downwards on the step and its enabling conditions hold at the crossing), the
+    step size ``h`` and, static, which guards are contacts (``contact_guards``)."""
 
     g0: jax.Array
     d0: jax.Array
     g1: jax.Array
     d1: jax.Array
-    enabled: jax.Array
+    hit: jax.Array
     h: jax.Array
+    contacts: tuple[bool, ...] = static_field(())
 
 
-def _crossing(system, mode, x0, f0, x1, f1, h) -> Crossing:
+def _crossing(system, mode, x0, f0, x1, f1, h, iterations: int) -> Crossing:
     """The guards over a step ``x0 -> x1`` (``f`` the vector field at both ends).
 
-    A crossing counts only if the guard's enabling condition holds at *both ends* of the
-    step. Evaluating it at the interpolated crossing instead made XLA's CPU code of the
-    vmapped step three to four times slower (measured: 66k vs 228k compass-walker
-    episodes/s, benchmarks/RESULTS.md), and the rule is the right one for our systems: the
-    compass walker's heel-strike condition θ < 0, φ < 0 changes only at mid-stance, where
-    φ ≈ 2θ ≈ 0 is the scuffing crossing that must be ignored; a ball's impact (x' <= 0) and
-    apex (x > 0) conditions never change within the step of their crossing."""
+    Each guard's first downward zero on the step is found on its Hermite cubic (values and
+    time derivatives at both ends, by ``jax.jvp``; ``iterations`` Newton steps from the
+    quadratic-model start), and the guard's enabling conditions are tested *at that
+    crossing*, on the Hermite-interpolated state (``hermite_state``): a crossing whose
+    conditions fail there is no event, and integration goes on through it (the compass
+    walker's scuffing crossing at mid-stance). Testing them at the step's ends instead lost
+    heel strikes under strong hip torque, where θ or φ changes sign inside the strike's step
+    (issue 10). With ``iterations = 0`` the crossing is estimated cheaply
+    (``_crossing_estimate``), as the learners' decisions do every step; the event is then
+    located accurately once (``_first_event``, ``locate_event``). Only the first downward
+    zero of each guard in a step is considered: a guard that crosses downwards twice inside
+    one step is beyond the step's resolution."""
 
     def guards(x):
         return system.guards(x, mode)
 
     g0, d0 = jax.jvp(guards, (x0,), (f0,))
     g1, d1 = jax.jvp(guards, (x1,), (f1,))
-    enabled = system.guard_enabled(x0, mode) & system.guard_enabled(x1, mode)
-    return Crossing(g0, d0, g1, d1, enabled, jnp.asarray(h, x0.dtype))
+    h = jnp.asarray(h, x0.dtype)
+    contacts = contact_guards(system, g0.shape[0])
+    hits = []
+    for i in range(g0.shape[0]):
+        c = _hermite_coefficients(g0[i], d0[i], g1[i], d1[i], h)
+        found, lo, hi = _downward_bracket(*c, on_guard=contacts[i])
+        if iterations > 0:
+            s = _root_in_bracket(*c, lo, hi, iterations)
+        else:
+            s = _crossing_estimate(c, g0[i], g1[i])
+        enabled = system.guard_enabled(hermite_state(x0, f0, x1, f1, h, s), mode)[i]
+        hits.append(found & enabled)
+    return Crossing(g0, d0, g1, d1, jnp.stack(hits), h, contacts)
 
 
-def _has_event(c: Crossing):
-    """Whether any enabled guard crosses downwards on the step (no root refinement)."""
-    found = jnp.asarray(False)
-    for i in range(c.g0.shape[0]):
-        coeffs = _hermite_coefficients(c.g0[i], c.d0[i], c.g1[i], c.d1[i], c.h)
-        found = found | (_downward_bracket(*coeffs)[0] & c.enabled[i])
-    return found
+def _crossing_estimate(c, g0, g1):
+    """Where a guard crosses on a step, for testing its enabling conditions: the linear
+    interpolation of the end values refined by one Newton step on the Hermite cubic ``c``
+    (error O(h^4) of the step for a guard that ends the step below zero). For a dip inside
+    the step (both ends positive) Newton starts from mid-step, so the estimate lies within
+    the dip. Four times cheaper than the bracketed root (``_root_in_bracket``): with it the
+    vmapped compass-walker decision was 1.4x slower than with tests at the step's ends,
+    with this 1.1x (issue 10, ``benchmarks/RESULTS.md``)."""
+    denom = jnp.where(g0 - g1 == 0, 1.0, g0 - g1)
+    s = jnp.where(g1 < 0, g0 / denom, 0.5)
+    slope = _cubic_slope(*c, s)
+    return jnp.clip(s - _cubic(*c, s) / jnp.where(slope == 0, 1.0, slope), 0.0, 1.0)
 
 
 def _first_event(c: Crossing, iterations: int):
-    """First enabled event on a step: (found, event index, fraction s of the step).
-
-    Guards are handled one by one (k is small and static), with scalar arithmetic."""
+    """First event on a step: (found, event index, fraction s of the step), its root found
+    with ``iterations`` Newton steps. Guards are handled one by one (k is small and static),
+    with scalar arithmetic."""
     best_found = jnp.asarray(False)
     best_event = jnp.asarray(0, jnp.int32)
     best_s = jnp.asarray(jnp.inf, c.g0.dtype)
     for i in range(c.g0.shape[0]):
-        found, s = first_downward_root(c.g0[i], c.d0[i], c.g1[i], c.d1[i], c.h, iterations)
-        ok = found & c.enabled[i] & (s < best_s)
+        _, s = first_downward_root(c.g0[i], c.d0[i], c.g1[i], c.d1[i], c.h, iterations,
+                                   on_guard=c.contacts[i])
+        ok = c.hit[i] & (s < best_s)
         best_found = best_found | ok
         best_event = jnp.where(ok, i, best_event)
         best_s = jnp.where(ok, s, best_s)
@@ -293,6 +353,20 @@ def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettin
     dt = -ge / jnp.where(de == 0, 1.0, de)
     dt = jnp.where(jnp.isfinite(dt), dt, 0.0)
     return xe + dt * fe, tau + dt
+
+
+def reset_unless_terminal(system, xe, mode, event):
+    """The jump at an event located at ``xe``: the system's reset, unless ``xe`` already lies
+    in a terminal set, which the trajectory then reached first (it was outside at the step's
+    start). The compass walker's stance foot that lifts off just before a heel strike has a
+    negative normal force at the strike: that trajectory fails, it does not step (issue 10).
+    Returns (x, mode, status) with int32 mode and status."""
+    x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
+    before = jnp.asarray(system.terminal(xe, mode), jnp.int32)
+    first = before != RUNNING
+    return (jnp.where(first, xe, x_plus),
+            jnp.where(first, mode, jnp.asarray(mode_plus, jnp.int32)).astype(jnp.int32),
+            jnp.where(first, before, jnp.asarray(status_plus, jnp.int32)))
 
 
 def _freeze_where(defer, state: SimState, f0, out_state: SimState, out_f):
@@ -322,8 +396,9 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
     def detect(x0, f0, r):
         x1 = rk4_step(f, x0, r, k1=f0)
         f1 = f(x1)
-        found, event, s = _first_event(_crossing(system, mode, x0, f0, x1, f1, r),
-                                       settings.root_iterations)
+        iterations = settings.root_iterations
+        found, event, s = _first_event(_crossing(system, mode, x0, f0, x1, f1, r, iterations),
+                                       iterations)
         return x1, system.terminal(x1, mode), f1, found, event, s
 
     x1, end_status, f1, has_event, event, s = apart(pred, detect, state.x, f0, r)
@@ -347,10 +422,9 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
         xe, tau_e = locate_event(system, mode, u, x0, f0, event, tau, settings)
         if settings.locate == "off":
             xe = x1
-        x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
-        mode_plus = jnp.asarray(mode_plus, jnp.int32)
-        return (x_plus, mode_plus, jnp.asarray(status_plus, jnp.int32),
-                system.vector_field(x_plus, u, mode_plus), tau_e)
+        x_plus, mode_plus, status_plus = reset_unless_terminal(system, xe, mode, event)
+        return (x_plus, mode_plus, status_plus, system.vector_field(x_plus, u, mode_plus),
+                tau_e)
 
     x_plus, mode_plus, status_plus, f_plus, tau_e = apart(pred, jump, state.x, f0, x1, event,
                                                            tau)
@@ -361,13 +435,13 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
     return out_state, out_f, remaining, pending
 
 
-def _terminal_step(system, state: SimState, f0, u, h):
+def _terminal_step(system, state: SimState, f0, u, h, settings: IntegratorSettings):
     """One step for systems whose events all end the trajectory (or that have none).
 
-    The step's guards are only *tested* for a crossing (no root refinement): on an event the
-    state is frozen at the step's start and the step's ``Crossing`` is returned, for
-    ``_finalize`` to find the root and locate the event once per decision. The refinement's
-    Newton steps were a quarter of the vmapped compass-walker step (``benchmarks/RESULTS.md``).
+    The step's guards are tested for an enabled crossing (``_crossing`` with the cheap
+    crossing estimate): on an event the state is frozen at the step's start and the step's
+    ``Crossing`` is returned, for ``_finalize`` to locate the event once per decision (RK4
+    re-integration and a Newton correction, the expensive part).
 
     Returns (state, f at the new state, the step's crossing or None without guards)."""
     mode = state.mode
@@ -382,12 +456,11 @@ def _terminal_step(system, state: SimState, f0, u, h):
 
     def tests(x0, f0, x1):
         f1 = f(x1)
-        crossing = _crossing(system, mode, x0, f0, x1, f1, h)
-        return f1, system.terminal(x1, mode), crossing, _has_event(crossing)
+        return f1, system.terminal(x1, mode), _crossing(system, mode, x0, f0, x1, f1, h, 0)
 
-    f1, end_status, crossing, found = apart(h > 0, tests, state.x, f0, x1)
+    f1, end_status, crossing = apart(h > 0, tests, state.x, f0, x1)
     out_state = SimState(x1, mode, end_status, state.t + h, state.events)
-    out_state, out_f = _freeze_where(found, state, f0, out_state, f1)
+    out_state, out_f = _freeze_where(jnp.any(crossing.hit), state, f0, out_state, f1)
     return out_state, out_f, crossing
 
 
@@ -399,7 +472,7 @@ def _no_pending(system, x):
         k = len(system.terminal_events)
         zeros = jnp.zeros((k,), x.dtype)
         return Crossing(zeros, zeros, zeros, zeros, jnp.zeros((k,), bool),
-                        jnp.zeros((), x.dtype))
+                        jnp.zeros((), x.dtype), contact_guards(system, k))
     return jnp.asarray(-1, jnp.int32), jnp.zeros((), x.dtype)
 
 
@@ -412,7 +485,7 @@ def hybrid_step(system, state: SimState, f0, u, h, settings: IntegratorSettings)
     for the others. A state whose status is not RUNNING is returned unchanged."""
     alive = state.status == RUNNING
     if all(system.terminal_events):
-        new, f_new, pending = _terminal_step(system, state, f0, u, h)
+        new, f_new, pending = _terminal_step(system, state, f0, u, h, settings)
     else:
         def cond(c):
             st, _, rem, _, n = c
@@ -463,9 +536,8 @@ def _finalize(system, state: SimState, f0, u, root, settings):
         xe = rk4_step(f, state.x, tau, k1=f0)
     else:
         xe, tau = locate_event(system, state.mode, u, state.x, f0, event, tau, settings)
-    x_plus, mode_plus, status_plus = system.reset(xe, state.mode, event)
-    done = SimState(x_plus, jnp.asarray(mode_plus, jnp.int32),
-                    jnp.asarray(status_plus, jnp.int32), state.t + tau, state.events + 1)
+    x_plus, mode_plus, status_plus = reset_unless_terminal(system, xe, state.mode, event)
+    done = SimState(x_plus, mode_plus, status_plus, state.t + tau, state.events + 1)
     return jax.tree.map(lambda a, b: jnp.where(is_pending, a, b), done, state)
 
 

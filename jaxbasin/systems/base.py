@@ -6,11 +6,17 @@ A continuous hybrid system (SPEC §1, thesis §2.1) is a frozen pytree dataclass
 - ``guards(x, mode) -> g`` of shape ``(k,)``: event ``i`` happens when ``g[i]`` crosses from
   positive to non-positive (a *downward* crossing; an upward crossing is never an event);
 - ``guard_enabled(x, mode) -> (k,) bool``: extra conditions at the crossing (e.g. heel strike
-  needs the swing foot in front); a disabled crossing is ignored;
+  needs the swing foot in front); the integrator evaluates them at the located crossing (on
+  the step's Hermite-interpolated state there), and a disabled crossing is no event:
+  integration continues through it;
+- ``contact_guards`` (optional static tuple, one bool per guard, default all True): True
+  where a state exactly on the guard and moving inward is an event at once (a floor);
+  False for a guard that only marks a crossing (an apex where decisions start);
 - ``reset(x, mode, event) -> (x, mode, status)``: the jump; ``status`` is ``RUNNING`` to go
   on, or a terminal code;
 - ``terminal(x, mode) -> status``: terminal sets tested at the end of every integrator step
-  (falls, leaving the window, ...);
+  (falls, leaving the window, ...) and at every located event before its reset: an event
+  state inside a terminal set ends the trajectory there (the set was entered first);
 - ``actions``: the control levels, shape ``(A,)`` or ``(A, m)``; ``interval`` and ``substeps``:
   the decision interval and the RK4 steps per decision;
 - ``terminal_events``: static tuple, one bool per guard, True where the event always ends the
@@ -35,8 +41,10 @@ GOAL = 1  # reached the goal set G (rewarded, §5.1 Def. 5.1)
 FAIL = 2  # fell / reached a sink / left the admissible set
 ZENO = 3  # more events inside one integrator step than allowed (SPEC §1)
 HALT = 4  # stopped at a decision event (the multi-surface ball's apex); not a failure
+UNSOLVED = 5  # a time-stepper's contact solver stayed above its tolerance (state frozen)
 
-STATUS_NAMES = {RUNNING: "running", GOAL: "goal", FAIL: "fail", ZENO: "zeno", HALT: "halt"}
+STATUS_NAMES = {RUNNING: "running", GOAL: "goal", FAIL: "fail", ZENO: "zeno", HALT: "halt",
+                UNSOLVED: "unsolved"}
 
 
 class HybridSystem(Protocol):

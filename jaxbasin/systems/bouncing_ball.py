@@ -78,9 +78,7 @@ class BouncingBall:
         return jnp.stack([x[0]])
 
     def guard_enabled(self, x, mode):
-        # A downward crossing of x = 0 always has x' <= 0: no extra condition. (Conditions
-        # are tested at both ends of a step, and a small bounce inside one step starts its
-        # remainder with x' > 0.)
+        # A downward crossing of x = 0 always has x' <= 0: no extra condition.
         return jnp.ones((1,), bool)
 
     def reset(self, x, mode, event):
@@ -111,6 +109,9 @@ class MultiSurfaceBall:
     n_state = 2
     state_names = ("x", "dx")
     terminal_events = (False, True)
+    #: The floor is a contact (a ball on it moving down bounces at once); the apex only marks
+    #: where decisions are taken, and flights start on it (``hybrid.contact_guards``).
+    contact_guards = (True, False)
 
     def __post_init__(self):
         if len(self.restitutions) < 1:
@@ -154,7 +155,8 @@ class MultiSurfaceBall:
 
     def guard_enabled(self, x, mode):
         # Impacts need no condition (see BouncingBall); an apex (x' crossing 0 downwards)
-        # only happens in flight, x >= 0, so it needs none either.
+        # only happens in flight, x >= 0, so it needs none either (conditions are tested at
+        # the crossing, ``hybrid._crossing``).
         return jnp.ones((2,), bool)
 
     def reset(self, x, mode, event):

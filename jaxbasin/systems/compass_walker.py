@@ -25,17 +25,22 @@ State layout ``x = (θ, φ, θ', φ')``; one continuous mode (single support).
 
 Events and terminal sets:
 
-- heel strike (the goal: a completed step): ``φ - 2θ`` crosses zero *upwards* with θ < 0 and
-  φ < 0 (the swing foot, in front, moving down onto the slope). A downward crossing is the
-  foot re-emerging after scuffing through the slope near mid-stance and is ignored, as in
-  Garcia et al.'s code. As a guard of the integrator (events are downward crossings) this is
-  ``g = 2θ - φ``. At the strike the legs swap:
+- heel strike (the goal: a completed step): ``φ - 2θ`` crosses zero *upwards* with θ < 0 at
+  the crossing (then φ = 2θ < 0 too: the swing foot, in front, moving down onto the slope).
+  The same crossing with θ > 0 is the swing foot scuffing through the slope near mid-stance:
+  not an event (Garcia et al. ignore scuffing too), integration goes on through it. A
+  downward crossing of ``φ - 2θ`` is the foot re-emerging after scuffing and is no event
+  either. As a guard of the integrator (events are downward crossings) this is
+  ``g = 2θ - φ``; the enabling condition is ``guard_enabled``. At the strike the legs swap:
   θ+ = -θ-, φ+ = -2θ-, θ'+ = cos(2θ-) θ'-, φ'+ = cos(2θ-) (1 - cos(2θ-)) θ'-;
 - fall: |θ| > π/2; over-reach: |φ| > π (eqs. 2.36–2.37);
 - lift-off: the stance foot's normal force, proportional to cos(θ - γ) - θ'^2, turns
   negative. The model has no flight phase, so running is a failure. The thesis's eqs.
   2.35–2.37 omit this test although §3.2.1 names running as a basin boundary: it is
-  switchable (``lift_off``), default on.
+  switchable (``lift_off``), default on. A heel strike whose pre-impact normal force is
+  negative is a failure too: the force only falls after the apex (θ'' = sin(θ - γ) speeds
+  the stance leg up), so the foot lifted off earlier in that step (the integrator tests the
+  terminal sets at the located event before applying the reset).
 
 Double-stance slice (Fig. 5.4): just after heel strike both feet touch, so φ = 2θ and
 φ' = (1 - cos 2θ) θ'; basins are drawn over (θ, θ') on this slice.
@@ -133,8 +138,12 @@ class CompassWalker:
         return jnp.stack([2.0 * x[0] - x[1]])
 
     def guard_enabled(self, x, mode):
-        """A crossing is a heel strike only with the swing foot in front: θ < 0, φ < 0."""
-        return jnp.stack([(x[0] < 0) & (x[1] < 0)])
+        """A crossing is a heel strike only with the swing foot in front of the stance foot:
+        θ < 0 at the crossing (the integrator tests this at the located crossing; there
+        φ = 2θ, so φ < 0 follows and is not tested). Under hip torque θ can change sign
+        inside the strike's integrator step, so a test at the step's ends would lose
+        strikes."""
+        return jnp.stack([x[0] < 0])
 
     def reset(self, x, mode, event):
         """Heel-strike map (legs swap), thesis eqs. 2.33–2.34 with φ+ = -2θ-."""
