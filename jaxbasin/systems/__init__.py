@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from jaxbasin.systems.base import FAIL, GOAL, HALT, RUNNING, STATUS_NAMES, ZENO
+from jaxbasin.systems.base import FAIL, GOAL, HALT, RUNNING, STATUS_NAMES, UNSOLVED, ZENO
 from jaxbasin.systems.bouncing_ball import BouncingBall, MultiSurfaceBall
 from jaxbasin.systems.compass_walker import CompassWalker
 from jaxbasin.systems.cubic import CubicLinear
@@ -50,5 +50,5 @@ def system_parameters(system) -> dict:
 __all__ = [
     "BouncingBall", "CompassWalker", "CubicLinear", "Gridworld", "MultiSurfaceBall",
     "SYSTEMS", "DESCRIPTIONS", "make_system", "system_parameters",
-    "RUNNING", "GOAL", "FAIL", "ZENO", "HALT", "STATUS_NAMES",
+    "RUNNING", "GOAL", "FAIL", "ZENO", "HALT", "UNSOLVED", "STATUS_NAMES",
 ]

@@ -1,0 +1,303 @@
+"""Moreau's midpoint time-stepping with a fixed-iteration prox solver (thesis §2.4.1).
+
+A time-stepper integrates impulses, not forces: over a step the contact forces, finite or
+impulsive, enter as impulses ``Λ``, so impacts, accumulations of impacts (Zeno) and resting
+contact need no event detection (thesis §2.4.1–2.4.2). One step of size ``Δt`` from the
+begin state ``(q_A, v_A)`` (Moreau's midpoint rule, the scheme the thesis uses with an
+augmented-Lagrangian contact solver, its ref. [22]):
+
+1. midpoint ``q_M = q_A + ½Δt v_A``; which contacts are closed is decided there:
+   ``g_N(q_M) <= 0`` (eq. 2.18; in practice ``<= gap_tolerance``, a margin of 1e-6 m by
+   default against rounding, see ``TimeStepSettings``); only closed contacts may carry
+   impulses;
+2. at ``q_M``: ``M``, ``h = S u - H(q_M, v_A)`` and the directions ``W_N``, ``W_T``
+   (``jaxbasin.mechanics``); then
+   ``M (v_E - v_A) = h Δt + W_N Λ_N + W_T Λ_T``;
+3. the impulses solve, per closed contact, Newton's law and Coulomb's law on impulse level
+   (eqs. 2.20–2.23, 2.27–2.30) with ``γ⁻ = Wᵀ v_A``, ``γ⁺ = Wᵀ v_E``:
+   ``Λ_N = prox_{R⁺}(Λ_N - r_N ξ_N)``, ``Λ_T = prox_{[-μΛ_N, μΛ_N]}(Λ_T - r_T ξ_T)``;
+4. end ``q_E = q_M + ½Δt v_E``.
+
+The solver works in contact space: ``ξ = G Λ + c`` with the Delassus matrix
+``G = Wᵀ M⁻¹ W`` and ``c = Wᵀ(v_A + Δt M⁻¹ h) + e ⊙ Wᵀ v_A`` (``W = [W_N W_T]``). It runs a
+*fixed* number of projected Gauss–Seidel sweeps over the contacts (normal, then tangential
+impulse of each contact, each a prox update with ``r_i = α / G_ii``), so the step has one
+static shape and jits and vmaps; for one frictionless contact and ``α = 1`` the first
+sweep is already exact. After the sweeps the residual of the prox equations is measured in
+velocity units, ``max_i |Λ_i - prox(Λ_i - r_i ξ_i)| / r_i`` (m/s for lengths in m), which
+is zero exactly at a solution. A step whose residual is above ``tolerance`` (or not finite)
+sets the status ``UNSOLVED``: the step is still taken, with the last iterate, but the
+trajectory is marked and frozen from then on, like any terminal status of
+``jaxbasin.simulate.hybrid``. A step from a state whose status is not ``RUNNING`` returns it
+unchanged.
+
+Accuracy: the scheme is first order in ``Δt`` for motions with impacts (an impact is
+resolved at the step where the midpoint has penetrated, so the impact time has an O(Δt)
+error and positions may penetrate by up to ``½Δt |γ_N⁻|``); resting contacts do not drift
+(``ξ_N = 0`` keeps ``γ_N⁺ = 0``). Measured on the two carts against the exact solution, see
+``docs/timestepping.md``. In float32 the residual is rounding-limited at ~1e-7 × the
+velocity scale, which is why the default tolerance is 1e-5 (m/s).
+
+The system is any object with the methods of ``ComplementaritySystem`` (for example
+``jaxbasin.mechanics.ContactSystem`` or ``jaxbasin.systems.two_carts.TwoCarts``).
+
+Example::
+
+    from jaxbasin.systems.two_carts import TwoCarts
+    carts = TwoCarts()
+    settings = TimeStepSettings(dt=1e-3)
+    s0 = initial_state(carts, carts.initial_q(), carts.initial_v())
+    final, traj = simulate(carts, settings, s0, 60_000)   # traj.q: (60000, 2)
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Protocol
+
+import jax
+import jax.numpy as jnp
+import jax.scipy.linalg  # noqa: F401  (jax.scipy.linalg.cho_solve)
+
+from jaxbasin.mechanics import contacts as ct
+from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.systems.base import RUNNING, UNSOLVED, check_positive_int, check_range
+
+
+class ComplementaritySystem(Protocol):
+    """What the time-stepper asks of a system (thesis eq. 2.1); shapes for one instance.
+
+    ``n_dof`` = n, ``n_contacts`` = nc (static ints); ``law``: a ``ContactLaw``;
+    ``mass_matrix(q) -> (n, n)``; ``forces(q, v, u) -> (n,)`` (``M q'' = forces`` without
+    contacts, ``u`` the control); ``gaps(q) -> (nc,)``; ``normal_directions(q)`` and
+    ``tangent_directions(q) -> (n, nc)``."""
+
+    n_dof: int
+    n_contacts: int
+
+    def mass_matrix(self, q): ...
+
+    def forces(self, q, v, u): ...
+
+    def gaps(self, q): ...
+
+    def normal_directions(self, q): ...
+
+    def tangent_directions(self, q): ...
+
+
+@pytree_dataclass
+class TimeStepSettings:
+    """How to time-step.
+
+    Args:
+      dt: step ``Δt`` in the system's time unit (s), in (0, 10].
+      iterations: projected Gauss–Seidel sweeps per step (static), >= 1. Default 50.
+      tolerance: largest accepted prox residual (velocity units, m/s), > 0. Default 1e-5.
+      relaxation: ``α`` in ``r_i = α / G_ii``, in (0, 2); 1 is exact for a single contact.
+      warm_start: start the sweeps from the previous step's impulses (static).
+      gap_tolerance: a contact counts as closed when ``g_N(q_M) <= gap_tolerance`` (length
+        units, m), in [0, 1]. Default 1e-6. With 0 (eq. 2.18 literally) a resting body whose
+        impulses leave a rounding-sized upward velocity (1e-18 m/s for a rod on two
+        contacts in float64) sees its contacts open for a step, falls for it and sinks by
+        ``g Δt²``: a drift a step at a time. The margin is far below the scheme's O(Δt)
+        position error (it moves impacts by at most this distance).
+    """
+
+    dt: float = 1e-3
+    tolerance: float = 1e-5
+    relaxation: float = 1.0
+    gap_tolerance: float = 1e-6
+    iterations: int = static_field(50)
+    warm_start: bool = static_field(True)
+
+    def __post_init__(self):
+        check_range("dt", self.dt, 0.0, 10.0, low_open=True)
+        check_range("tolerance", self.tolerance, 0.0, 1.0, low_open=True)
+        check_range("relaxation", self.relaxation, 0.0, 2.0, low_open=True, high_open=True)
+        check_range("gap_tolerance", self.gap_tolerance, 0.0, 1.0)
+        check_positive_int("iterations", self.iterations)
+
+
+@pytree_dataclass
+class TimeStepState:
+    """State after a step (or the initial state), with what the step found.
+
+    q, v: ``(n,)`` coordinates and velocities at the step end; t: ``()`` time;
+    status: ``()`` int32 (``RUNNING``, ``UNSOLVED``, ...); impulse_n, impulse_t: ``(nc,)``
+    the step's impulses Λ_N, Λ_T (N s; zero for open contacts); closed: ``()`` int32 bitmask
+    of the contacts closed at the step's midpoint; residual: ``()`` the prox residual (m/s).
+    """
+
+    q: jax.Array
+    v: jax.Array
+    t: jax.Array
+    status: jax.Array
+    impulse_n: jax.Array
+    impulse_t: jax.Array
+    closed: jax.Array
+    residual: jax.Array
+
+
+def initial_state(system: ComplementaritySystem, q, v, t=0.0) -> TimeStepState:
+    """A running state at time ``t`` with no impulses; ``q``, ``v`` of shape ``(n,)``."""
+    q = jnp.asarray(q)
+    if not jnp.issubdtype(q.dtype, jnp.floating):
+        q = q.astype(jnp.float32)
+    v = jnp.asarray(v, q.dtype)
+    n, nc = system.n_dof, system.n_contacts
+    if q.shape != (n,) or v.shape != (n,):
+        raise ValueError(f"q and v must have shape ({n},), got {q.shape} and {v.shape}")
+    if not isinstance(q, jax.core.Tracer):
+        if not bool(jnp.all(jnp.isfinite(q)) & jnp.all(jnp.isfinite(v))):
+            raise ValueError(f"initial q and v must be finite, got {q} and {v}")
+    zeros = jnp.zeros((nc,), q.dtype)
+    return TimeStepState(q=q, v=v, t=jnp.asarray(t, q.dtype),
+                         status=jnp.asarray(RUNNING, jnp.int32), impulse_n=zeros,
+                         impulse_t=zeros, closed=jnp.zeros((), jnp.int32),
+                         residual=jnp.zeros((), q.dtype))
+
+
+#: Largest n for which ``spd_solve`` unrolls its Cholesky factorization into array ops.
+UNROLLED_SOLVE_MAX_N = 8
+
+
+def spd_solve(a, b):
+    """``a⁻¹ b`` for a symmetric positive definite ``a`` (n, n) and ``b`` (n, k).
+
+    For n <= ``UNROLLED_SOLVE_MAX_N`` the Cholesky factorization and both triangular solves
+    are unrolled into elementwise array operations. Under ``vmap`` those stay one fused
+    loop over the batch; the LAPACK custom calls of ``jax.scipy.linalg.cho_solve`` (and
+    ``jnp.linalg.solve``) run matrix by matrix instead and made the vmapped two-cart step
+    ~8x slower than NumPy (benchmarks/RESULTS.md). Larger n uses ``cho_solve``.
+    """
+    n = a.shape[0]
+    if n > UNROLLED_SOLVE_MAX_N:
+        return jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(a), True), b)
+    low = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = a[j, j] - sum(low[j][k] * low[j][k] for k in range(j))
+        low[j][j] = jnp.sqrt(d)
+        for i in range(j + 1, n):
+            low[i][j] = (a[i, j] - sum(low[i][k] * low[j][k] for k in range(j))) / low[j][j]
+    y = [None] * n
+    for i in range(n):  # L y = b
+        y[i] = (b[i] - sum(low[i][k] * y[k] for k in range(i))) / low[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):  # Lᵀ x = y
+        x[i] = (y[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
+    return jnp.stack(x)
+
+
+def solve_contact_impulses(delassus, offset, closed, friction, relaxation, iterations: int,
+                           impulse_n0, impulse_t0):
+    """Projected Gauss–Seidel on the prox equations (eqs. 2.23, 2.30), fixed sweeps.
+
+    Contact space is ordered ``[N_0 .. N_{nc-1}, T_0 .. T_{nc-1}]``: ``ξ = G Λ + c``.
+
+    Args:
+      delassus: ``G = Wᵀ M⁻¹ W``, ``(2nc, 2nc)``.
+      offset: ``c``, ``(2nc,)`` (ξ at zero impulse).
+      closed: ``(nc,)`` bool; open contacts keep zero impulses.
+      friction: ``μ``, ``(nc,)``.
+      relaxation: ``α``; ``r_i = α / G_ii``.
+      iterations: number of sweeps (static).
+      impulse_n0, impulse_t0: ``(nc,)`` starting impulses (zeroed where open).
+
+    Returns:
+      ``(Λ_N (nc,), Λ_T (nc,), residual ())``, the residual in velocity units (max over
+      closed contacts of ``|Λ - prox(Λ - r ξ)| / r``).
+    """
+    nc = closed.shape[0]
+    diag = jnp.diagonal(delassus)
+    tiny = jnp.finfo(delassus.dtype).tiny
+    r = relaxation / jnp.maximum(diag, tiny)
+    lam = jnp.concatenate([impulse_n0, impulse_t0])
+    lam = jnp.where(jnp.concatenate([closed, closed]), lam, 0.0)
+
+    def sweep(_, lam):
+        for i in range(nc):  # Gauss-Seidel: each update sees the ones before it
+            xi_n = delassus[i] @ lam + offset[i]
+            lam_n = jnp.where(closed[i], ct.normal_prox_update(lam[i], xi_n, r[i]), 0.0)
+            lam = lam.at[i].set(lam_n)
+            j = nc + i
+            xi_t = delassus[j] @ lam + offset[j]
+            lam_t = ct.tangent_prox_update(lam[j], xi_t, r[j], lam_n, friction[i])
+            lam = lam.at[j].set(jnp.where(closed[i], lam_t, 0.0))
+        return lam
+
+    lam = jax.lax.fori_loop(0, iterations, sweep, lam, unroll=True)
+    xi = delassus @ lam + offset
+    lam_n, lam_t = lam[:nc], lam[nc:]
+    xi_n, xi_t = xi[:nc], xi[nc:]
+    r_n, r_t = r[:nc], r[nc:]
+    res_n = jnp.abs(lam_n - ct.prox_nonnegative(lam_n - r_n * xi_n)) / r_n
+    res_t = jnp.abs(lam_t - ct.prox_interval(lam_t - r_t * xi_t, friction * lam_n)) / r_t
+    # a null tangential direction (G_TT = 0, frictionless W_T = 0) has nothing to solve
+    res_t = jnp.where(diag[nc:] > 0, res_t, 0.0)
+    residual = jnp.max(jnp.where(closed, jnp.maximum(res_n, res_t), 0.0))
+    return lam_n, lam_t, residual
+
+
+def moreau_step(system: ComplementaritySystem, settings: TimeStepSettings,
+                state: TimeStepState, u=None) -> TimeStepState:
+    """One Moreau midpoint step (module docstring); ``u`` is the system's control (held
+    over the step; None for no control). Pure; jit and vmap over ``state`` (and ``u``)."""
+    dt = jnp.asarray(settings.dt, state.q.dtype)
+    q_a, v_a = state.q, state.v
+    q_m = q_a + 0.5 * dt * v_a
+    nc = system.n_contacts
+
+    mass = system.mass_matrix(q_m)
+    force = system.forces(q_m, v_a, u)
+    w = jnp.concatenate([system.normal_directions(q_m), system.tangent_directions(q_m)],
+                        axis=1)
+    rhs = jnp.concatenate([(dt * force)[:, None], w], axis=1)
+    sol = spd_solve(mass, rhs)
+    v_free = v_a + sol[:, 0]
+    minv_w = sol[:, 1:]
+    delassus = w.T @ minv_w
+    e_n, e_t, mu = system.law.per_contact(nc, q_a.dtype)
+    offset = w.T @ v_free + jnp.concatenate([e_n, e_t]) * (w.T @ v_a)
+
+    closed = ct.closed_contacts(system.gaps(q_m) - settings.gap_tolerance)
+    if settings.warm_start:
+        lam_n0, lam_t0 = state.impulse_n, state.impulse_t
+    else:
+        lam_n0 = lam_t0 = jnp.zeros((nc,), q_a.dtype)
+    lam_n, lam_t, residual = solve_contact_impulses(
+        delassus, offset, closed, mu, jnp.asarray(settings.relaxation, q_a.dtype),
+        settings.iterations, lam_n0, lam_t0)
+    v_e = v_free + minv_w @ jnp.concatenate([lam_n, lam_t])
+    q_e = q_m + 0.5 * dt * v_e
+
+    solved = residual <= settings.tolerance  # False for NaN too
+    status = jnp.where(solved, RUNNING, UNSOLVED).astype(jnp.int32)
+    new = TimeStepState(q=q_e, v=v_e, t=state.t + dt, status=status, impulse_n=lam_n,
+                        impulse_t=lam_t, closed=ct.contact_bitmask(closed),
+                        residual=residual)
+    running = state.status == RUNNING
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(running, a, b), new, state)
+
+
+def make_step(system: ComplementaritySystem, settings: TimeStepSettings):
+    """``step(state, u) -> state``: ``moreau_step`` with the system and settings bound."""
+    return partial(moreau_step, system, settings)
+
+
+@partial(jax.jit, static_argnames=("n_steps",))
+def simulate(system: ComplementaritySystem, settings: TimeStepSettings,
+             state: TimeStepState, n_steps: int, u=None):
+    """``n_steps`` Moreau steps in one ``lax.scan`` (jitted; vmap over ``state`` for a batch).
+
+    Returns:
+      ``(final, trajectory)``: the last state and every step's state stacked along a new
+      leading axis of length ``n_steps`` (``trajectory.q``: ``(n_steps, n)``; the initial
+      state is not included).
+    """
+
+    def body(s, _):
+        s = moreau_step(system, settings, s, u)
+        return s, s
+
+    return jax.lax.scan(body, state, None, length=n_steps)

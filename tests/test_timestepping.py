@@ -1,0 +1,206 @@
+"""Moreau midpoint time-stepping and its prox solver (thesis §2.4.1, §2.2.2-2.2.3) against
+analytic solutions: resting contact, Coulomb stick and slip, impacts with e_N = 0 and 1, an
+unsolved contact problem, and the NumPy twin of the benchmark."""
+
+import importlib.util
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxbasin.mechanics import ContactLaw, ContactSystem
+from jaxbasin.simulate import timestepping as ts
+from jaxbasin.systems.base import RUNNING
+from jaxbasin.systems.two_carts import TwoCarts
+
+MASS, G, MU = 2.0, 9.81, 0.4
+
+
+def _identity(q):
+    return q
+
+
+def _height(q):
+    return q[1:2]
+
+
+def _horizontal(q):
+    return q[0:1]
+
+
+def point_on_floor(restitution=0.0, friction=MU):
+    """A point mass (x, y) over the floor y = 0, gravity along -y."""
+    return ContactSystem(kinematics=_identity, normal_gaps=_height, tangent_gaps=_horizontal,
+                         n_dof=2, n_contacts=1, body_mass=np.array([MASS, MASS]),
+                         gravity=np.array([0.0, G]),
+                         law=ContactLaw(restitution_n=restitution, friction=friction))
+
+
+def run(system, settings, q0, v0, n, u=None):
+    s0 = ts.initial_state(system, q0, v0)
+    return ts.simulate(system, settings, s0, n, u)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_resting_contact_neither_drifts_nor_penetrates(dtype):
+    with jax.enable_x64(dtype == "float64"):
+        dt = 1e-3
+        sys_ = point_on_floor()
+        final, traj = run(sys_, ts.TimeStepSettings(dt=dt), jnp.zeros(2, dtype),
+                          jnp.zeros(2, dtype), 2000)
+        assert np.all(np.asarray(traj.q) == 0.0)  # exactly: ξ_N = 0 keeps γ_N⁺ = 0
+        np.testing.assert_allclose(traj.impulse_n, MASS * G * dt, rtol=1e-6)
+        assert np.all(np.asarray(traj.closed) == 1)
+        assert np.all(np.asarray(traj.status) == RUNNING)
+        # coupled contacts (a rod flat on its two ends): rounding must not open them
+        system, settings = _rod_on_floor(iterations=50)
+        _, traj = run(system, settings, jnp.zeros(3, dtype), jnp.zeros(3, dtype), 2000)
+        assert np.all(np.asarray(traj.closed) == 3)
+        # what is left is rounding: a velocity error of eps (g dt) per step, accumulated
+        # systematically over n steps, moves the rod by at most n^2 dt^2 g eps (4.7e-6 in
+        # float32, 8.7e-15 in float64; measured 2.7e-9 rad and 0)
+        bound = 2000**2 * dt**2 * G * float(jnp.finfo(dtype).eps)
+        assert float(np.abs(np.asarray(traj.q)).max()) <= bound
+        np.testing.assert_allclose(traj.impulse_n, 0.5 * G * dt, rtol=1e-5)
+
+
+@pytest.mark.parametrize("push, sticks", [(0.5, True), (2.0, False)])
+def test_coulomb_stick_and_slip(x64, push, sticks):
+    """A block pushed by F = push * μ m g: sticks (x stays 0, Λ_T = -F dt) below μ m g, slides
+    with x = ½ (F - μ m g)/m t² above it (exact for constant forces: the midpoint rule is
+    the trapezoidal rule on a constant acceleration)."""
+    dt, n = 1e-3, 1000
+    force = push * MU * MASS * G
+    u = jnp.array([force, 0.0])
+    final, traj = run(point_on_floor(), ts.TimeStepSettings(dt=dt), jnp.zeros(2), jnp.zeros(2),
+                      n, u)
+    t = n * dt
+    np.testing.assert_allclose(traj.q[:, 1], 0.0, atol=1e-15)  # no lift-off, no sinking
+    np.testing.assert_allclose(traj.impulse_n, MASS * G * dt, rtol=1e-12)
+    assert float(traj.residual.max()) < 1e-12
+    if sticks:
+        np.testing.assert_allclose(traj.q[:, 0], 0.0, atol=1e-15)
+        np.testing.assert_allclose(traj.impulse_t, -force * dt, rtol=1e-12)
+    else:
+        accel = (force - MU * MASS * G) / MASS
+        np.testing.assert_allclose(final.q[0], 0.5 * accel * t**2, rtol=1e-10)
+        np.testing.assert_allclose(final.v[0], accel * t, rtol=1e-10)
+        np.testing.assert_allclose(traj.impulse_t, -MU * MASS * G * dt, rtol=1e-12)
+
+
+def _drop(restitution, dt, n, height=0.5):
+    sys_ = point_on_floor(restitution=restitution, friction=0.0)
+    return run(sys_, ts.TimeStepSettings(dt=dt), jnp.array([0.0, height]), jnp.zeros(2), n)
+
+
+def test_elastic_impact_e1(x64):
+    """e_N = 1: the step with the impact reverses the normal velocity (γ⁺ = -γ⁻ on impulse
+    level, ξ_N = 0) and the ball climbs back to its height within O(dt)."""
+    dt, height = 1e-3, 0.5
+    _, traj = _drop(1.0, dt, 1200, height)
+    k = int(np.argmax(np.asarray(traj.impulse_n) > 0))
+    v_before, v_after = float(traj.v[k - 1, 1]), float(traj.v[k, 1])
+    np.testing.assert_allclose(v_after, -v_before, rtol=1e-12)
+    np.testing.assert_allclose(traj.impulse_n[k], 2 * MASS * -v_before + MASS * G * dt,
+                               rtol=1e-12)
+    v_impact = np.sqrt(2 * G * height)
+    assert -float(traj.q[:, 1].min()) <= 0.5 * dt * v_impact + 1e-12  # penetration bound
+    assert abs(float(traj.q[k:, 1].max()) - height) < 2 * v_impact * dt
+
+
+def test_plastic_impact_e0(x64):
+    """e_N = 0: the impact stops the ball (γ⁺ = 0) and it rests, without drift, at the depth
+    of the impact step's midpoint penetration."""
+    dt = 1e-3
+    _, traj = _drop(0.0, dt, 600)
+    k = int(np.argmax(np.asarray(traj.impulse_n) > 0))
+    assert float(traj.v[k, 1]) == pytest.approx(0.0, abs=1e-15)
+    y = np.asarray(traj.q[k:, 1])
+    assert np.all(y == y[0]) and -y[0] <= 0.5 * dt * np.sqrt(2 * G * 0.5) + 1e-12
+    np.testing.assert_allclose(traj.impulse_n[k + 1:], MASS * G * dt, rtol=1e-12)
+
+
+def _rod_on_floor(iterations, warm_start=True):
+    """A rod (x, y, θ), length 1, resting flat on two contacts (its ends): coupled
+    contacts, Delassus G = (1/m) [[4, -2], [-2, 4]]."""
+    mass, length = 1.0, 1.0
+
+    def body(q):
+        return q
+
+    def ends(q):
+        s = 0.5 * length * jnp.sin(q[2])
+        return jnp.stack([q[1] - s, q[1] + s])
+
+    system = ContactSystem(kinematics=body, normal_gaps=ends, n_dof=3, n_contacts=2,
+                           body_mass=np.array([mass, mass, mass * length**2 / 12]),
+                           gravity=np.array([0.0, G, 0.0]))
+    settings = ts.TimeStepSettings(dt=1e-3, iterations=iterations, warm_start=warm_start)
+    return system, settings
+
+
+def test_coupled_contacts_converge_or_report_unsolved(x64):
+    system, settings = _rod_on_floor(iterations=50)
+    _, traj = run(system, settings, jnp.zeros(3), jnp.zeros(3), 50)
+    np.testing.assert_allclose(traj.impulse_n, 0.5 * G * 1e-3, rtol=1e-10)
+    assert np.all(np.asarray(traj.closed) == 3)
+    assert float(traj.residual.max()) < 1e-10
+    np.testing.assert_allclose(traj.q, 0.0, atol=1e-15)
+    # one Gauss-Seidel sweep from zero cannot solve the coupled problem: marked, frozen
+    system, settings = _rod_on_floor(iterations=1, warm_start=False)
+    _, traj = run(system, settings, jnp.zeros(3), jnp.zeros(3), 5)
+    assert float(traj.residual[0]) > settings.tolerance
+    assert np.all(np.asarray(traj.status) == ts.UNSOLVED)
+    np.testing.assert_array_equal(traj.q[1:], traj.q[:1].repeat(4, 0))
+
+
+def test_step_vmaps_and_jits():
+    carts = TwoCarts()
+    settings = ts.TimeStepSettings(dt=2e-3)
+    rng = np.random.default_rng(3)
+    q = jnp.asarray(rng.uniform(0.0, 0.3, (8, 2)), jnp.float32)
+    v = jnp.asarray(rng.uniform(-0.3, 0.3, (8, 2)), jnp.float32)
+    states = jax.vmap(lambda q, v: ts.initial_state(carts, q, v))(q, v)
+    step = jax.jit(jax.vmap(ts.make_step(carts, settings), in_axes=(0, None)))
+    batch = step(states, None)
+    for i in range(3):
+        one = ts.moreau_step(carts, settings, ts.initial_state(carts, q[i], v[i]))
+        np.testing.assert_allclose(batch.q[i], one.q, rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(batch.impulse_n[i], one.impulse_n, rtol=1e-6, atol=1e-7)
+
+
+def test_settings_validation():
+    with pytest.raises(ValueError, match="dt"):
+        ts.TimeStepSettings(dt=0.0)
+    with pytest.raises(ValueError, match="relaxation"):
+        ts.TimeStepSettings(relaxation=2.0)
+    with pytest.raises(ValueError, match="iterations"):
+        ts.TimeStepSettings(iterations=0)
+    with pytest.raises(ValueError, match="shape"):
+        ts.initial_state(TwoCarts(), jnp.zeros(3), jnp.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        ts.initial_state(TwoCarts(), jnp.array([np.nan, 0.0]), jnp.zeros(2))
+
+
+def _load_benchmark():
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "timestepping.py"
+    spec = importlib.util.spec_from_file_location("jaxbasin_benchmarks_timestepping", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_numpy_twin_matches_jax_stepper():
+    """The benchmark's hand-vectorized NumPy stepper computes the JAX stepper's states."""
+    bench = _load_benchmark()
+    carts = TwoCarts()
+    q0, v0 = bench.initial_batch(256, seed=1)
+    settings = ts.TimeStepSettings(dt=1e-3, iterations=bench.ITERATIONS)
+    final, _ = jax.vmap(lambda q, v: ts.simulate(carts, settings, ts.initial_state(carts, q, v),
+                                                 400))(jnp.asarray(q0), jnp.asarray(v0))
+    twin = bench.NumpyTwoCarts(carts, 1e-3, bench.ITERATIONS)
+    q, v, impulse = twin.run(q0.astype(np.float64), v0.astype(np.float64), 400)
+    np.testing.assert_allclose(final.q, q, atol=2e-5)
+    np.testing.assert_allclose(final.v, v, atol=2e-4)
