@@ -9,6 +9,7 @@ from jaxbasin.basins.connectivity import (
     Subtask,
     check,
     check_cycle,
+    check_one_round,
     check_sequence,
     simple_connectivity,
 )
@@ -177,3 +178,38 @@ def test_input_validation():
         check_sequence([ladder(1)] * 2, [IDENTITY + 5])
     with pytest.raises(ValueError, match="words"):
         Subtask(np.zeros((3, 1, 2), np.uint32), 10)
+
+
+def test_one_round_sets_of_a_climbing_cycle_by_hand():
+    # Each subtask lands one level up (loss -1): round the cycle of three the level climbs
+    # by 3 and leaves the 10 levels, so Alg. 6.2 empties the sets ...
+    subs = [ladder(-1)] * 3
+    assert check_cycle(subs, [IDENTITY] * 3).possible is False
+    # ... but one round can be made: from goal level g of subtask n the next three subtasks
+    # land on g + 1, g + 2, g + 3, a goal (< 10) for g <= 6; G = levels 1..9.
+    r = check_one_round(subs, [IDENTITY] * 3)
+    assert r.possible is True and r.passes == 1
+    assert [levels_of(g) for g in r.goal_red] == [set(range(1, 7))] * 3
+    assert [levels_of(b) for b in r.basin_red] == [set(range(0, 6))] * 3
+    # Levels +1, +1, +5 (seven a round): from goal g of subtask 0 the round lands on g + 1,
+    # g + 6, g + 7 (<= 9: g <= 2), likewise from subtask 1; subtask 2's goals are 5..9
+    # (s + 5 for s <= 4), and from those the round lands on g + 7 > 9: empty in the window
+    # although the others are not.
+    r = check_one_round([ladder(-1), ladder(-1), ladder(-5)], [IDENTITY] * 3)
+    assert r.possible is True
+    assert [levels_of(g) for g in r.goal_red] == [{1, 2}, {1, 2}, set()]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_one_round_matches_unrolled_set_oracle(seed):
+    rng = np.random.default_rng(100 + seed)
+    shapes = [(37, 2, 40), (25, 3, 66), (44, 1, 33)]
+    made = [random_subtask(rng, *s, 0.05) for s in shapes]
+    subs, tables = [m[0] for m in made], [m[1] for m in made]
+    maps = [rng.integers(0, shapes[(k + 1) % 3][0], size=shapes[k][2]) for k in range(3)]
+    r = check_one_round(subs, maps)
+    for n in range(3):
+        order = [(n + k) % 3 for k in range(4)]
+        ok, _, red = set_oracle([tables[k] for k in order], [maps[k] for k in order[:3]],
+                                False)
+        assert levels_of(r.goal_red[n]) == (red[0] if ok else set())

@@ -3,6 +3,7 @@ the analytic derivation (both restitution laws), lossy cycles, figure data, and 
 
 import argparse
 import json
+import math
 
 import jax
 import jax.numpy as jnp
@@ -102,6 +103,9 @@ def test_lossy_cycle_is_impossible_though_each_connection_is_possible(learned):
     res = ms.connect(setup, pairs, tables, cyclic=True)
     oracle = ms.analytic_switch_intervals(EPS, (3, 6), pairs, True, "velocity", 10.0)
     assert res["possible"] is False and oracle["possible"] is False
+    # Decided on the whole height axis, not only in the window: R = 0.64 < 1.
+    assert res["verdict"] == "impossible" and "height-losing" in res["reason"]
+    assert not forward_possible([0.64, 1.0, 1.5625], (3, 6), pairs, True)[0]
     assert res["passes"] >= 2
     assert all(row["min_switch_height"] is None for row in res["subtasks"])
 
@@ -206,6 +210,9 @@ def test_cli_connect_json_and_cache(learned, tmp_path, capsys):
     assert args.func(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["possible"] is True and isinstance(out["passes"], int)
+    # R = 0.64 · 1.5625 = 1: decided inside the window by Algorithm 6.2, no reason needed.
+    assert out["verdict"] == "possible" and out["method"] == "alg-6.2"
+    assert out["reason"] is None and out["settings"]["h_max"] == 10.0
     setup, tables = learned["velocity"]
     want = ms.connect(setup, CYCLE, tables, cyclic=True)["subtasks"]  # same seeds, same tables
     assert [(r["from"], r["to"]) for r in out["subtasks"]] == [(2, 3), (3, 1), (1, 2)]
@@ -229,9 +236,248 @@ def test_cli_connect_json_and_cache(learned, tmp_path, capsys):
     (["--sequence", "2,3", "--restitution", "0.8,1"], "3 comma-separated"),
     (["--sequence", "2,3", "--restitution", "0.8,-1,1.25"], "restitution"),
     (["--sequence", "2,3", "--levels", "6,3"], "L1 <= L2"),
-    (["--sequence", "2,3", "--grid", "0"], "grid"),
+    (["--sequence", "2,3", "--grid", "1"], "grid"),
 ])
 def test_cli_connect_rejects_bad_input(argv, match, tmp_path):
     args = _parser().parse_args(["connect", *argv, "--out", str(tmp_path)])
     with pytest.raises(ValueError, match=match):
         args.func(args)
+
+
+# ---- verdicts beyond the window (issue 10, item 5) ------------------------------------------
+
+
+def exact_tables(setup, pairs):
+    """M-tables of horizon-1 subtasks from the closed form, cell by cell, without the
+    learning engine: entry cell [e_c, e_c+1) on surface a reaches, with the shift b - a,
+    every goal cell that meets [max(r_a e_c, L), min(r_a e_c+1, h_max)) (the union over
+    the cell's start heights, which is what learning converges to)."""
+    assert setup.horizon == 1
+    edges, n = setup.edges, setup.n_cells
+    lv = (0.0, *setup.levels)
+    out = {}
+    for a, b in dict.fromkeys(pairs):
+        task = setup.task(a, b)
+        r = ms.height_ratio(setup.restitutions[a], setup.law)
+        lo = np.maximum(r * edges[:-1], lv[abs(b - a)])
+        hi = np.minimum(r * edges[1:], setup.h_max)
+        hit = (edges[None, :-1] < hi[:, None]) & (edges[None, 1:] > lo[:, None])  # (c, g)
+        bits = np.zeros((task.n_cells, task.n_actions, n), bool)
+        bits[a * n:(a + 1) * n, b - a + 2] = hit & (lo < hi)[:, None]
+        out[(a, b)] = bitset.np_pack(bits)
+    return out
+
+
+def forward_possible(ratios, levels, pairs, cyclic, h_lo=1e-3, h_hi=1e12, rounds=3000):
+    """Ground truth without a window, by brute force: start apexes on a log grid over
+    [h_lo, h_hi], each subtask a -> b multiplies the apex by r_a and needs the result >= L
+    of its shift; a cycle must survive ``rounds`` rounds, or a round that loses no start
+    (a cycle with R <= 0.8 kills over 100 grid points a round). Returns (possible, lowest
+    start)."""
+    lv = (0.0, *levels)
+    h0 = np.geomspace(h_lo, h_hi, 20001)
+    h, alive = h0.copy(), np.ones(h0.shape, bool)
+    np.seterr(over="ignore")  # gaining cycles overflow to inf, which is still >= L
+    for _ in range(rounds if cyclic else 1):
+        before = alive.copy()
+        for a, b in pairs:
+            h = h * ratios[a]
+            alive &= h >= lv[abs(b - a)]
+        if not alive.any():
+            return False, None
+        if (alive == before).all():  # a whole round lost no start: the survivors stay
+            break                    # (a losing round kills the lowest grid points)
+    return True, float(h0[alive][0])
+
+
+def test_exact_tables_hold_the_learned_ones(learned):
+    """The test's tables from the closed form contain every learned entry (integrator
+    tables), and each entry learning missed is a sliver: the part of the start cell that
+    lands in that goal cell is under 30 % of it, which about 13 random starts per (cell,
+    action) miss with probability >= 1 %."""
+    setup, tables = learned["velocity"]
+    exact = exact_tables(setup, CYCLE)
+    edges, n = setup.edges, setup.n_cells
+    for a, b in CYCLE:
+        got = np.asarray(bitset.unpack(tables[(a, b)], n))
+        want = np.asarray(bitset.unpack(exact[(a, b)], n))
+        assert not (got & ~want).any(), (a, b)
+        assert (want & ~got).sum() < 0.1 * want.sum(), (a, b)
+        r = ms.height_ratio(setup.restitutions[a], setup.law)
+        lo_l = (0.0, *setup.levels)[abs(b - a)]
+        for cell, _, g in np.argwhere(want & ~got):
+            c = cell - a * n
+            lo = max(r * edges[c], lo_l, edges[g])
+            hi = min(r * edges[c + 1], setup.h_max, edges[g + 1])
+            assert (hi - lo) / (r * (edges[c + 1] - edges[c])) < 0.3, (a, b, c, g)
+
+
+ISSUE_CYCLE = dict(restitutions=(0.9, 1.0, 1.25), levels=(3.0, 6.0))  # 2,3,1,2 gains 1.27
+ISSUE_SEQ = dict(restitutions=(0.7, 1.0, 1.2), levels=(4.0, 8.0))  # 1 -> 3 needs 16.3
+
+
+def test_issue_cases_through_the_api():
+    # A cycle gaining height: the window holds one round (start 3.84 .. 6.4 on surface 2)
+    # but no fixed point; the truth (no window) is "possible".
+    setup = ms.MultiSurfaceSetup(**ISSUE_CYCLE)
+    assert ms.round_height_ratios(setup, CYCLE)[0] == pytest.approx(0.81 * 1.5625)
+    res = ms.connect(setup, CYCLE, exact_tables(setup, CYCLE), cyclic=True)
+    assert forward_possible([0.81, 1.0, 1.5625], (3, 6), CYCLE, True)[0]
+    assert ms.analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
+                                        10.0)["possible"] is False  # the window alone
+    assert res["verdict"] == "possible" and res["possible"] is True
+    assert res["method"] == "one-round" and "height-gaining" in res["reason"]
+    unbounded = ms.analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
+                                             math.inf)
+    for row, (lo, _) in zip(res["subtasks"], unbounded["reduced"], strict=True):
+        assert lo - CELL <= row["min_switch_height"] <= lo + CELL, (row, lo)
+    # 1 -> 3: shift 2 from surface 1 needs 0.49 h >= 8, h >= 16.33, above the window 10.
+    pairs = ms.parse_sequence([1, 3], False)
+    low = ms.MultiSurfaceSetup(**ISSUE_SEQ)
+    res = ms.connect(low, pairs, exact_tables(low, pairs), cyclic=False)
+    assert res["verdict"] == "undecided" and res["possible"] is None
+    assert "--h-max" in res["reason"] and "above h_max = 10" in res["reason"]
+    high = ms.MultiSurfaceSetup(**ISSUE_SEQ, h_max=20.0)
+    res = ms.connect(high, pairs, exact_tables(high, pairs), cyclic=False)
+    ok, start = forward_possible([0.49, 1.0, 1.44], (4, 8), pairs, False)
+    step = (1e12 / 1e-3) ** (1 / 20000)  # the brute force's start grid
+    assert ok and 8 / 0.49 <= start <= 8 / 0.49 * step
+    assert res["verdict"] == "possible" and res["reason"] is None
+    cell = 20.0 / 256
+    h = res["subtasks"][0]["min_switch_height"]
+    assert 8.0 - cell <= h <= 8.0  # the lower edge of the cell holding 0.49 * 16.33 = 8
+
+
+def cell_slack(ratios, pairs, k, cyclic, width):
+    """How far below the true lowest switch height of subtask k the cell-level sets can
+    report: the reported height is a cell's lower edge (one width), and a goal cell of k is
+    kept if *some* height in it hands over into the next subtask's lowest kept cell, whose
+    own deficit shrinks by that subtask's ratio: D_k = w + D_{k+1} / r_{start of k+1}, along
+    the rest of the sequence (to the end; for a cycle one full round, back to k)."""
+    n = len(pairs)
+    chain = [(k + i) % n for i in range(n + 1)] if cyclic else list(range(k, n))
+    d = width
+    for j in reversed(chain[1:]):
+        d = width + d / ratios[pairs[j][0]]
+    return d if len(chain) > 1 else width
+
+
+def _sample_case(rng):
+    """A random horizon-1 problem: ε, L, law, a sequence of 2-4 surfaces with no repeats
+    (cyclic or not), h_max. Cycles whose height ratio R lies in [0.8, 1) are skipped: there
+    the window's height cells (width h_max / 256 against heights >= L1 >= 2) could round a
+    losing cycle into a closed set, which the verdict overrides, but the test's "decided"
+    expectation would not be sharp."""
+    while True:
+        eps = tuple(float(e) for e in rng.uniform(0.6, 1.35, 3))
+        l1 = float(rng.uniform(2.0, 4.0))
+        l2 = float(rng.uniform(l1, 8.0))
+        law = str(rng.choice(ms.LAWS))
+        cyclic = bool(rng.random() < 0.6)
+        n = int(rng.integers(2, 5))
+        seq = [int(rng.integers(1, 4))]
+        while len(seq) < n:
+            seq.append(int(rng.choice([s for s in (1, 2, 3) if s != seq[-1]])))
+        if cyclic:
+            if seq[-1] == seq[0]:
+                continue
+            seq.append(seq[0])
+        h_max = float(l2 * rng.uniform(1.1, 3.0))
+        pairs = ms.parse_sequence(seq, cyclic)
+        r = [ms.height_ratio(e, law) for e in eps]
+        big = math.prod(r[a] for a, _ in pairs)
+        if cyclic and 0.8 <= big < 1.0:
+            continue
+        return eps, (l1, l2), law, pairs, cyclic, h_max, r
+
+
+def test_random_verdicts_against_brute_force_and_the_analytic_oracle():
+    """80 random problems on exact tables: a verdict is never wrong against the brute-force
+    truth without a window; it is decided wherever a smaller window (3 % lower, levels 3 %
+    higher) already decides it by the analytic oracle; a reported switch height is never
+    below the true lowest one (less one cell). All three verdicts occur."""
+    rng = np.random.default_rng(10)
+    seen = {"possible": 0, "impossible": 0, "undecided": 0}
+    for _ in range(80):
+        eps, lv, law, pairs, cyclic, h_max, r = _sample_case(rng)
+        setup = ms.MultiSurfaceSetup(restitutions=eps, levels=lv, law=law, h_max=h_max)
+        res = ms.connect(setup, pairs, exact_tables(setup, pairs), cyclic=cyclic)
+        truth, _ = forward_possible(r, lv, pairs, cyclic)
+        case = (eps, lv, law, pairs, cyclic, h_max, res["verdict"], res["reason"])
+        seen[res["verdict"]] += 1
+        if res["verdict"] == "possible":
+            assert truth, case
+        if res["verdict"] == "impossible":
+            assert not truth, case
+        if not truth:
+            assert res["verdict"] == "impossible", case
+        # Decidable from inside a slightly smaller window: the acyclic oracle on one
+        # round (a cycle with R >= 1) or on the sequence.
+        strict = tuple(1.03 * v for v in lv)
+        chain = pairs + pairs[:1] if cyclic else pairs
+        inside = ms.analytic_switch_intervals(eps, strict, chain, False, law, 0.97 * h_max)
+        if truth and inside["possible"]:
+            assert res["verdict"] == "possible", case
+        if res["verdict"] == "possible":
+            lows = ms.analytic_switch_intervals(eps, lv, pairs, cyclic, law, math.inf)
+            for k, (row, (lo, _)) in enumerate(zip(res["subtasks"], lows["reduced"],
+                                                   strict=True)):
+                h = row["min_switch_height"]
+                slack = cell_slack(r, pairs, k, cyclic, h_max / 256)
+                assert h is None or h >= lo - slack - 1e-9, (case, row, lo, slack)
+    assert min(seen.values()) >= 5, seen
+
+
+def _connect_json(capsys, tmp_path, *argv):
+    args = _parser().parse_args(["connect", *argv, "--json", "--no-figures", "--out",
+                                 str(tmp_path)])
+    assert args.func(args) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_issue_cases_through_the_cli(tmp_path, capsys):
+    """`jaxbasin connect --json` with learned tables (closed-form flight: one compilation
+    per parameter set)."""
+    out = _connect_json(capsys, tmp_path, "--sequence", "2,3,1,2", "--cyclic",
+                        "--restitution", "0.9,1,1.25", "--transition", "closed-form")
+    assert out["verdict"] == "possible" and out["possible"] is True
+    assert out["method"] == "one-round" and "height-gaining" in out["reason"]
+    unbounded = ms.analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
+                                             math.inf)
+    for row, (lo, _) in zip(out["subtasks"], unbounded["reduced"], strict=True):
+        assert lo - CELL <= row["min_switch_height"] <= lo + CELL, (row, lo)
+    seq = ["--sequence", "1,3", "--restitution", "0.7,1,1.2", "--levels", "4,8",
+           "--transition", "closed-form"]
+    out = _connect_json(capsys, tmp_path, *seq, "--h-max", "20")
+    assert out["verdict"] == "possible" and out["settings"]["h_max"] == 20.0
+    h = out["subtasks"][0]["min_switch_height"]
+    assert 8.0 - 20.0 / 256 <= h <= 8.0
+    out = _connect_json(capsys, tmp_path, *seq)  # default window [0, 10]
+    assert out["verdict"] == "undecided" and out["possible"] is None
+    assert "--h-max" in out["reason"]
+
+
+@pytest.mark.parametrize("value", ["6", "5", "nan", "inf", "2e6"])
+def test_cli_h_max_is_validated(value, tmp_path):
+    args = _parser().parse_args(["connect", "--sequence", "2,3", "--h-max", value,
+                                 "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match=r"--h-max .*\(L2, 1e\+06\] = \(6, 1e\+06\]"):
+        args.func(args)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["cycle", "sequence"])
+def test_issue_cases_with_the_integrator(case):
+    """The same verdicts with the hybrid integrator's flights (the CLI default)."""
+    if case == "cycle":
+        setup = ms.MultiSurfaceSetup(**ISSUE_CYCLE)
+        pairs, cyclic, method = CYCLE, True, "one-round"
+    else:
+        setup = ms.MultiSurfaceSetup(**ISSUE_SEQ, h_max=20.0)
+        pairs, cyclic, method = ms.parse_sequence([1, 3], False), False, "alg-6.1"
+    tables = {p: ms.learn_subtask(setup, *p).m for p in dict.fromkeys(pairs)}
+    res = ms.connect(setup, pairs, tables, cyclic=cyclic)
+    assert res["verdict"] == "possible" and res["method"] == method
+    exact = ms.connect(setup, pairs, exact_tables(setup, pairs), cyclic=cyclic)
+    for got, want in zip(res["subtasks"], exact["subtasks"], strict=True):
+        assert abs(got["min_switch_height"] - want["min_switch_height"]) <= setup.h_max / 256

@@ -23,6 +23,13 @@ Pulled back through the map, a basin of subtask n+1 becomes a set of goal cells 
 
 Reduced basins: B^red_n = B_n(G^red_n).
 
+- One round (``check_one_round``, for cycles whose answer lies partly outside the tables'
+  window): G^1_n = the goal cells of n from which one full round n+1, ..., n+N (mod N) can
+  be made, i.e. Alg. 6.1 on the unrolled chain (n, n+1, ..., n+N-1, n). It is not a verdict
+  by itself: a round that can be made once can be made forever only for systems where a
+  round never loses "height" and success is monotone in it (the multi-surface ball with a
+  per-cycle height ratio >= 1, ``jaxbasin.experiments.multi_surface``).
+
 Deviations from the printed pseudo-code (it has loop-control slips; the intent, from the
 text of §6.1.2, is implemented):
 
@@ -209,6 +216,31 @@ def check_cycle(subtasks: Sequence[Subtask], maps: Sequence,
         if not changed:
             return _result(subtasks, red, p, True, simple, None)
     return _result(subtasks, red, max_passes, None, simple, None)
+
+
+def check_one_round(subtasks: Sequence[Subtask], maps: Sequence) -> ConnectivityResult:
+    """One-round sets of a cycle (module docstring): per subtask n, Alg. 6.1 on the chain
+    (n, n+1, ..., n+N-1, n) (indices mod N, N + 1 subtasks, the cycle's maps in order);
+    ``goal_red[n]`` is that chain's first reduced goal G^1_n and ``basin_red[n]`` = B_n(G^1_n).
+    ``possible``: some G^1_n is non-empty (a round can be made from somewhere in the tables);
+    ``passes`` = 1; ``empty_at`` None. What that proves is the caller's argument."""
+    _check_inputs(subtasks, maps, True)
+    simple = simple_connectivity(subtasks, maps, cyclic=True)
+    n_sub = len(subtasks)
+    goal = [st.goal_region for st in subtasks]
+    red = []
+    for n in range(n_sub):
+        # Alg. 6.1 backwards along (n, n+1, ..., n+N-1, n): its last subtask keeps G_n.
+        r = goal[n]
+        for i in range(n_sub - 1, -1, -1):
+            k = (n + i) % n_sub
+            nxt = subtasks[(k + 1) % n_sub]
+            r = bitset.intersect(goal[k], pull_back(nxt.m, r, maps[k], subtasks[k].n_goal))
+            if not bool(bitset.any_bits(r)):
+                break
+        red.append(r)
+    possible = any(bool(bitset.any_bits(r)) for r in red)
+    return _result(subtasks, red, 1, possible, simple, None)
 
 
 def check(subtasks: Sequence[Subtask], maps: Sequence, cyclic: bool = False,

@@ -1,7 +1,7 @@
 """Reference basins, computed from the systems alone, never from learned tables.
 
-- cubic system: the analytic basins of ``jaxbasin.systems.cubic`` (x1 > 0 passive; x1 > x_c
-  with the best constant push otherwise);
+- cubic system: the exact basins of ``jaxbasin.systems.cubic`` (x1 > 0 passive; with control
+  the max-push paths, in closed form, against the sink square as a terminal set);
 - compass walker, passive: direct simulation of every slice point until heel strike or fall
   (the one-step basin of Fig. 5.5a);
 - compass walker, actuated: the bound on what *any* swing-leg controller can reach (Wisse et
@@ -35,15 +35,25 @@ from jaxbasin.pytree import pytree_dataclass
 from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
 from jaxbasin.systems.base import GOAL
 from jaxbasin.systems.compass_walker import CompassWalker, slice_states
-from jaxbasin.systems.cubic import CubicLinear, controlled_basin_edge
+from jaxbasin.systems.cubic import CubicLinear, controlled_basin
 
 
-def cubic_reference(cubic: CubicLinear, x1) -> np.ndarray:
-    """Analytic basin of the goal (a, 0) at abscissae ``x1`` (any shape): x1 > x_c with
-    x_c = 0 without control and ``controlled_basin_edge(a, max(controls))`` with it."""
-    umax = max(max(cubic.controls), 0.0)
-    edge = controlled_basin_edge(cubic.a, umax) if umax > 0 else 0.0
-    return np.asarray(x1) > edge
+def cubic_reference(cubic: CubicLinear, x1, x2) -> np.ndarray:
+    """Exact basin of the goal square around (a, 0) at points (x1, x2) (broadcast arrays;
+    bool of their shape), with the sink square around (-a, 0) as a FAIL terminal set and no
+    time limit (``jaxbasin.systems.cubic.controlled_basin``; the module docstring there
+    derives why the constant push u = max(controls) is optimal). The passive system
+    (controls (0,)) gives x1 > 0. Needs min(controls) <= 0 <= max(controls) (ValueError).
+
+    The learning task tests the terminal sets at the end of each RK4 substep
+    (interval / substeps = 1/16 time unit), not continuously: a path that cuts the sink's
+    corner between two tests is not stopped there. This reference is the continuous-time
+    basin (§5.1.1's system as written)."""
+    umin, umax = float(min(cubic.controls)), float(max(cubic.controls))
+    if not umin <= 0.0 <= umax:
+        raise ValueError(f"cubic_reference needs input levels on both sides of 0 "
+                         f"(min <= 0 <= max), got {tuple(cubic.controls)}")
+    return controlled_basin(float(cubic.a), umax, float(cubic.goal_radius), x1, x2)
 
 
 def walker_actuated_bound(walker: CompassWalker, theta, dtheta) -> np.ndarray:

@@ -16,7 +16,10 @@ shift u in -2..2, is applied if ``allowed_shifts(h', S)`` permits it (L1/L2 rule
 - else, if k + 1 < horizon: the state (h', S + u, k + 1) (the subtask waits an apex);
 - else: failure (it had to have switched within ``horizon`` apexes).
 
-Apexes at or above h_max (outside the window) end the episode without an update.
+Apexes at or above h_max (outside the window) end the episode without an update. The
+verdict of ``connect`` is on the unbounded height axis: "possible", "impossible" or
+"undecided" where heights above the window decide it (``_decide``; derivation in
+``docs/multi_surface_ball.md``, "Verdicts beyond the window").
 ``horizon = 1`` (default) is the thesis's figures: switch at the next apex.
 
 Goal-cell map (SPEC §4): the post-switch state at height cell c on surface j is the entry
@@ -41,7 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.basins.connectivity import ConnectivityResult, Subtask, check
+from jaxbasin.basins.connectivity import ConnectivityResult, Subtask, check, check_one_round
 from jaxbasin.learn import bitset
 from jaxbasin.learn.grid import cell_centres, uniform_grid
 from jaxbasin.learn.mtable import MConfig, MResult, learn_mtable
@@ -251,7 +254,10 @@ class MultiSurfaceSetup:
                           float(self.dt), start=jnp.asarray(start, jnp.int32),
                           target=jnp.asarray(target, jnp.int32),
                           horizon=self.horizon, transition=self.transition,
-                          max_steps=max_flight_steps(ball, self.h_max, self.dt))
+                          # static; the closed form takes no steps (one compilation for
+                          # every window)
+                          max_steps=(max_flight_steps(ball, self.h_max, self.dt)
+                                     if self.transition == "integrator" else 1))
 
     def mconfig(self) -> MConfig:
         return MConfig(horizon=self.horizon, batch=min(self.batch, self.episodes))
@@ -278,17 +284,86 @@ def learn_subtask(setup: MultiSurfaceSetup, start: int, target: int) -> MResult:
     return learn_mtable(setup.task(start, target), setup.mconfig(), setup.episodes, seed=seed)
 
 
+def round_height_ratios(setup: MultiSurfaceSetup, pairs) -> tuple[float, float]:
+    """Bounds (R_min, R_max) on the factor by which one round of the cycle ``pairs``
+    (0-based) multiplies the apex height, whatever the actions: subtask a -> b bounces first
+    on a (ratio r_a = ε_a² or ε_a, ``height_ratio``) and then up to horizon - 1 times more on
+    any surface, so R = Π r_a · Π (extra bounces) lies in
+    [Π r_a · min(1, r_min)^(N (H-1)), Π r_a · max(1, r_max)^(N (H-1))]. Horizon 1:
+    R_min = R_max = Π r_a, the per-cycle height ratio."""
+    r = [height_ratio(float(e), setup.law) for e in setup.restitutions]
+    base = math.prod(r[a] for a, _ in pairs)
+    extra = len(pairs) * (setup.horizon - 1)
+    return base * min(1.0, min(r)) ** extra, base * max(1.0, max(r)) ** extra
+
+
+def _decide(setup: MultiSurfaceSetup, pairs, subs, maps, cyclic: bool):
+    """The verdict on the unbounded height axis from the tables of the window [0, h_max)
+    (``docs/multi_surface_ball.md``, "Verdicts beyond the window"). Returns
+    (ConnectivityResult, verdict, reason, method)."""
+    res: ConnectivityResult = check(subs, maps, cyclic=cyclic)
+    window = f"the window [0, {setup.h_max:g})"
+    above = (f"the answer depends on heights above h_max = {setup.h_max:g}; rerun with a "
+             f"larger --h-max")
+    if cyclic:
+        r_min, r_max = round_height_ratios(setup, pairs)
+        if r_max < 1.0 and any(a != b for a, b in pairs):
+            # Decided without the window; the tables' cells can suggest a cycle where R is
+            # within a few cell widths of 1 (rounding), which this overrides.
+            none = [np.zeros_like(g) for g in res.goal]
+            lost = dataclasses.replace(res, possible=False, goal_red=none,
+                                       basin_red=[np.zeros_like(b) for b in res.basin])
+            return lost, "impossible", (
+                f"height-losing cycle (height ratio per round <= {r_max:.4g}): every round "
+                f"lowers the apex by that factor at least, from any height, so a shift's "
+                f"threshold is missed after finitely many rounds"), "height-ratio"
+    if res.possible is True:
+        return res, "possible", None, "alg-6.2" if cyclic else "alg-6.1"
+    if not cyclic:
+        # Every subtask succeeds from a high enough apex and heights scale linearly, so a
+        # start above the window may do what none inside it can.
+        k = res.empty_at
+        return res, "undecided", (
+            f"no start height in {window} gets through (the reduced goal of "
+            f"M{pairs[k][0] + 1}->{pairs[k][1] + 1} is empty there), but a higher apex "
+            f"unlocks every shift: {above}"), "alg-6.1"
+    if r_min >= 1.0:
+        once = check_one_round(subs, maps)
+        if once.possible:
+            return once, "possible", (
+                f"height-gaining cycle (height ratio per round >= {r_min:.4g}): one round "
+                f"made from {window} can be repeated forever, since heights never fall "
+                f"round the cycle and the shift thresholds are monotone in height (later "
+                f"rounds run above the window)"), "one-round"
+        return once, "undecided", (
+            f"height-gaining cycle (height ratio per round >= {r_min:.4g}) but no round "
+            f"fits in {window}: {above}"), "one-round"
+    if res.possible is None:
+        return res, "undecided", (f"Algorithm 6.2 stopped at its bound of {res.passes} "
+                                  "passes without a verdict"), "alg-6.2"
+    return res, "undecided", (
+        f"no cycle within {window}, but with waiting a round may gain height (ratio per "
+        f"round between {r_min:.4g} and {r_max:.4g}): {above}"), "alg-6.2"
+
+
 def connect(setup: MultiSurfaceSetup, pairs, tables: dict, cyclic: bool) -> dict:
     """Connectivity of the subtasks ``pairs`` [(i, j)] (0-based) from learned tables
-    (dict (i, j) -> (n_cells, A, W) uint32). Returns the verdict and per subtask the
-    minimum switch heights (lower edge of the lowest goal cell; None if empty) of G (the
-    disconnected case) and G^red (connected), and the basin sizes over the entry cells."""
+    (dict (i, j) -> (n_cells, A, W) uint32), on the unbounded height axis.
+
+    Returns ``verdict`` ("possible", "impossible" or "undecided"), ``reason`` (why, where
+    the verdict is not Algorithm 6.1/6.2 within the window alone; None otherwise),
+    ``method`` ("alg-6.1", "alg-6.2", "one-round" or "height-ratio"), ``possible``
+    (True / False / None for undecided), and per subtask the minimum switch heights
+    (lower edge of the lowest goal cell; None if empty in the window) of G (the
+    disconnected case) and G^red (connected; the one-round sets for a height-gaining
+    cycle), and the basin sizes over the entry cells. A verdict is never drawn from the
+    window where heights above it could change it (``_decide``)."""
     tasks = [setup.task(i, j) for i, j in pairs]
     subs = [Subtask(np.asarray(tables[p], np.uint32), t.n_goal, name=f"M{p[0]+1}->{p[1]+1}")
             for p, t in zip(pairs, tasks, strict=True)]
     n = len(pairs)
     maps = [tasks[k].goal_map_to(tasks[(k + 1) % n]) for k in range(n if cyclic else n - 1)]
-    res: ConnectivityResult = check(subs, maps, cyclic=cyclic)
+    res, verdict, reason, method = _decide(setup, pairs, subs, maps, cyclic)
     edges = setup.edges
     rows = []
     for k, (i, j) in enumerate(pairs):
@@ -303,8 +378,10 @@ def connect(setup: MultiSurfaceSetup, pairs, tables: dict, cyclic: bool) -> dict
             "basin_cells": int((res.basin[k] & entry).sum()),
             "reduced_basin_cells": int((res.basin_red[k] & entry).sum()),
         })
-    return {"possible": res.possible, "passes": res.passes, "simple": res.simple,
-            "cyclic": bool(cyclic), "subtasks": rows, "result": res, "tasks": tasks}
+    possible = {"possible": True, "impossible": False, "undecided": None}[verdict]
+    return {"possible": possible, "verdict": verdict, "reason": reason, "method": method,
+            "passes": res.passes, "simple": res.simple, "cyclic": bool(cyclic),
+            "subtasks": rows, "result": res, "tasks": tasks}
 
 
 def mtable_bytes(n_cells_per_axis: int = 256, horizon: int = 1, n_surfaces: int = 3,
@@ -445,5 +522,6 @@ def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
 __all__ = [
     "LAWS", "MultiSurfaceSetup", "SwitchTask", "analytic_switch_intervals",
     "bouncing_ball_basins", "connect", "effective_ball", "flight", "height_ratio",
-    "learn_subtask", "mtable_bytes", "parse_sequence", "switch_basins_xdx",
+    "learn_subtask", "mtable_bytes", "parse_sequence", "round_height_ratios",
+    "switch_basins_xdx",
 ]
