@@ -271,8 +271,9 @@ def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
     if devices != 1:
         raise ValueError(f"{MTABLE_SYSTEM}: the M-table learner runs on one device, got "
                          f"devices={devices}")
-    batches = sorted(int(b) for b in (batches or DEFAULT_BATCHES[MTABLE_SYSTEM]))
-    episodes = episodes or DEFAULT_EPISODES[MTABLE_SYSTEM]
+    batches = sorted(int(b) for b in (DEFAULT_BATCHES[MTABLE_SYSTEM] if batches is None
+                                       else batches))
+    episodes = DEFAULT_EPISODES[MTABLE_SYSTEM] if episodes is None else episodes
     per_batch, setup = [], None
     for b in batches:
         setup = mtable_setup(b, episodes, horizon, transition)
@@ -359,16 +360,19 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     check_devices(devices)
     if name not in BENCH_SYSTEMS:
         raise ValueError(f"unknown benchmark system {name!r}; known: {', '.join(BENCH_SYSTEMS)}")
-    batches = sorted(int(b) for b in (batches or DEFAULT_BATCHES[name]))
+    batches = sorted(int(b) for b in (DEFAULT_BATCHES[name] if batches is None else batches))
     if not batches or batches[0] < 1:
         raise ValueError(f"batch sizes must be positive integers, got {batches}")
     if not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+    for label, v in (("episodes", episodes), ("scipy_episodes", scipy_episodes)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise ValueError(f"{label} must be a positive integer or None, got {v!r}")
     if name == MTABLE_SYSTEM:
         return bench_mtable(batches, devices, repeats, episodes=episodes,
                             baselines=baselines, horizon=horizon, seed=seed,
                             transition=transition)
-    episodes = episodes or DEFAULT_EPISODES[name]
+    episodes = DEFAULT_EPISODES[name] if episodes is None else episodes
     kw = {"slope": slope, "interval": interval, "substeps": substeps, "horizon": horizon}
     per_batch = []
     setup = None
@@ -395,8 +399,9 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     best = max(per_batch, key=lambda r: r["episodes_per_s"])
     scipy = None
     if baselines:
-        scipy = measure_scipy(setup, scipy_episodes or DEFAULT_SCIPY_EPISODES.get(name, 200),
-                              seed)
+        n_scipy = DEFAULT_SCIPY_EPISODES.get(name, 200) if scipy_episodes is None \
+            else scipy_episodes
+        scipy = measure_scipy(setup, n_scipy, seed)
     np_best = best.get("numpy_vectorized")
     base = {"scipy_per_episode": scipy and scipy["episodes_per_s"],
             "numpy_vectorized": np_best and np_best["episodes_per_s"]}

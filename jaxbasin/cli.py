@@ -18,12 +18,27 @@ import os
 import signal
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
+from jaxbasin import checkpoint
 from jaxbasin.cli_bench import add_bench_parser
+from jaxbasin.cli_checks import (
+    INT32_MAX,
+    MIN_ROUNDS,
+    check_learn_size,
+    dumps,
+    horizon_int,
+    learn_footprint,
+    nonnegative_int,
+    positive_int,
+    prepare_out,
+    seed_int,
+    warn,
+    write_json,
+)
 from jaxbasin.cli_connect import add_connect_parser
+from jaxbasin.cli_simulate import add_simulate_parser
 from jaxbasin.systems import DESCRIPTIONS, SYSTEMS, make_system, system_parameters
 
 LEARNABLE = ("gridworld", "cubic", "compass-walker")
@@ -81,6 +96,55 @@ def _parse_grid(text: str | None, system: str):
     need = {"gridworld": 2, "cubic": 2, "compass-walker": 4}[system]
     if len(counts) != need or min(counts) < 1:
         raise ValueError(f"--grid for {system} needs {need} positive counts, got {text!r}")
+    if system == "gridworld" and counts[0] * counts[1] < 2:
+        raise ValueError(f"--grid for the gridworld needs at least 2 cells (the goal and a "
+                         f"cell to start from), got {text!r}")
+    return counts
+
+
+def _default_counts(system: str) -> tuple[int, ...]:
+    from jaxbasin.learn.grid import THESIS_WALKER_COUNTS
+
+    return {"gridworld": (5, 5), "cubic": (40, 40), "compass-walker": THESIS_WALKER_COUNTS}[
+        system]
+
+
+def _check_learn_options(args) -> tuple[int, ...] | None:
+    """Refuse options the system does not use and sizes the engine or the machine cannot
+    hold, before anything is built; returns the parsed grid (None: the default)."""
+    if args.system not in LEARNABLE:
+        make_setup(args.system)  # the error naming the known systems
+    if args.passive and args.system == "gridworld":
+        raise ValueError("--passive: the gridworld has no passive variant (it is a choice of "
+                         "moves); --passive is for cubic and compass-walker")
+    if args.no_pd and not (args.system == "compass-walker" and not args.passive):
+        raise ValueError("--no-pd: only the actuated compass walker is compared with PD "
+                         f"control; drop it for {args.system}"
+                         f"{' --passive' if args.passive else ''}")
+    if args.resume and args.force:
+        raise ValueError("--resume continues the checkpoint and --force deletes it: give one")
+    if args.horizon is not None and args.system == "gridworld":
+        import inspect
+
+        from jaxbasin.experiments.basins import gridworld_setup
+        from jaxbasin.learn.qlearning import QConfig
+
+        gamma = inspect.signature(gridworld_setup).parameters["gamma"].default
+        cfg = QConfig()
+        longest = int(np.floor(np.log(cfg.eps / cfg.reward) / np.log(gamma) - 1e-9))
+        if args.horizon > longest:
+            raise ValueError(f"--horizon {args.horizon}: with the gridworld's gamma = {gamma}"
+                             f" a reward more than {longest} decisions away is worth less "
+                             f"than eps = {cfg.eps}; give --horizon 1..{longest}")
+    counts = _parse_grid(args.grid, args.system)
+    shown = args.grid if counts is not None else "(default)"
+    footprint = learn_footprint(args.system, counts or _default_counts(args.system),
+                                args.passive)
+    check_learn_size("--grid", shown, counts or _default_counts(args.system), footprint,
+                     args.batch or 1)
+    if args.episodes is not None and args.episodes + (args.batch or 1) > INT32_MAX:
+        raise ValueError(f"--episodes {args.episodes}: the engine numbers episodes in int32; "
+                         f"--episodes plus --batch must stay below 2^31")
     return counts
 
 
@@ -103,6 +167,8 @@ def make_setup(system: str, *, grid=None, passive=False, batch=None, horizon=Non
     if episodes is not None:
         kw["episodes"] = episodes
     if system == "gridworld":
+        if passive:
+            raise ValueError("--passive: the gridworld has no passive variant")
         if grid is not None:
             kw["rows"], kw["cols"] = grid
         return ex.gridworld_setup(**kw)
@@ -144,16 +210,31 @@ class StopAtChunk:
 class Progress:
     """A one-line progress bar on stderr: episodes, episodes/s, running basin size; also
     writes the checkpoint after every chunk, then stops the run (``KeyboardInterrupt``, which
-    ``learn`` turns into an interrupted result) if ``stop`` says Ctrl-C was pressed."""
+    ``learn`` turns into an interrupted result) if ``stop`` says Ctrl-C was pressed.
 
-    def __init__(self, total, eps, checkpoint=None, stream=sys.stderr, quiet=False,
-                 stop: StopAtChunk | None = None):
+    On a terminal the bar is redrawn in place (``\\r``); elsewhere (a log file, a pipe) it
+    prints a plain line every ``LINE_FRACTION`` of the run or ``LINE_SECONDS`` seconds,
+    whichever comes first, and at the end. ``seconds`` of the last call is kept (the
+    checkpoint writer records it). ``done0`` episodes were done before this run (resume):
+    the rate counts this run's episodes only."""
+
+    LINE_FRACTION = 0.05
+    LINE_SECONDS = 10.0
+
+    def __init__(self, total, eps, checkpoint=None, stream=None, quiet=False,
+                 stop: StopAtChunk | None = None, done0: int = 0):
         self.total, self.eps, self.checkpoint = total, eps, checkpoint
-        self.stream, self.quiet, self.stop = stream, quiet, stop
+        self.stream = sys.stderr if stream is None else stream
+        self.quiet, self.stop, self.done0 = quiet, stop, done0
+        self.seconds = 0.0
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self._next_line, self._last_line = 0.0, -self.LINE_SECONDS
 
     def __call__(self, q, done, seconds, state):
         from jaxbasin.learn.qlearning import basin_size
 
+        self.seconds = seconds
         if self.checkpoint is not None:
             self.checkpoint(state, done)
         if self.stop is not None and self.stop.requested and done < self.total:
@@ -161,52 +242,72 @@ class Progress:
         if self.quiet:
             return
         frac = done / self.total
+        last = done >= self.total
+        if not self.tty and not last and frac < self._next_line and \
+                seconds - self._last_line < self.LINE_SECONDS:
+            return
         bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        rate = done / seconds if seconds > 0 else 0.0
-        self.stream.write(f"\r[{bar}] {done:,}/{self.total:,} episodes  "
-                          f"{rate:,.0f} ep/s  basin {basin_size(q, self.eps):,} cells")
+        rate = (done - self.done0) / seconds if seconds > 0 else 0.0
+        text = (f"[{bar}] {done:,}/{self.total:,} episodes  "
+                f"{rate:,.0f} ep/s  basin {basin_size(q, self.eps):,} cells")
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if last else ""))
+        else:
+            self.stream.write(text + "\n")
+            self._next_line = (int(frac / self.LINE_FRACTION) + 1) * self.LINE_FRACTION
+            self._last_line = seconds
         self.stream.flush()
-        if done >= self.total:
-            self.stream.write("\n")
 
 
-def _save_checkpoint(out: Path, settings: dict, seed: int, state: dict, done: int) -> None:
-    from jaxbasin.learn.qlearning import state_to_arrays
+def _timings(result, seconds_before: float | None, resumed: bool) -> dict:
+    """What ``summary.json`` says about time, and what each figure covers: ``seconds`` (=
+    ``seconds_total``) and ``episodes_per_s`` all learning of these tables over every run of
+    the checkpoint (None where an older jaxbasin did not record it); ``*_this_run`` this
+    command's part (0 episodes when a finished run is read out again). Compile time is
+    never included."""
+    total = None if seconds_before is None else seconds_before + result.seconds
+    this = result.episodes_this_call
+    return {"seconds": total, "seconds_total": total,
+            "episodes_per_s": result.episodes / total if total else None,
+            "seconds_this_run": result.seconds, "episodes_this_run": this,
+            "episodes_per_s_this_run": this / result.seconds if this and result.seconds > 0
+            else None,
+            "resumed": resumed}
 
-    tmp = out / "checkpoint.tmp.npz"
-    np.savez(tmp, **state_to_arrays(state))
-    tmp.replace(out / "checkpoint.npz")
-    (out / "checkpoint.json").write_text(json.dumps({"settings": settings, "seed": seed,
-                                                     "episodes_done": done}, default=str))
 
+def _timing_line(summary: dict) -> str:
+    """'N episodes in S s (R episodes/s, compile C s)', with this run's part after a resume."""
+    def rate(v):
+        return "-" if v is None else f"{v:,.0f}"
 
-def _load_checkpoint(out: Path, settings: dict, seed: int):
-    path = out / "checkpoint.npz"
-    if not path.exists():
-        raise ValueError(f"--resume: no checkpoint in {out}")
-    meta = json.loads((out / "checkpoint.json").read_text())
-    if json.loads(json.dumps(settings, default=str)) != meta["settings"] or meta["seed"] != seed:
-        raise ValueError(f"--resume: the checkpoint in {out} was made with other settings or "
-                         "seed; use the same options (or another --out)")
-    from jaxbasin.learn.qlearning import state_from_arrays
-
-    return state_from_arrays(np.load(path))
+    total = summary["seconds"]
+    text = (f"{summary['episodes']:,} episodes in "
+            f"{'(unrecorded)' if total is None else f'{total:.1f}'} s "
+            f"({rate(summary['episodes_per_s'])} episodes/s, compile "
+            f"{summary['compile_seconds']:.1f} s)")
+    if summary["resumed"]:
+        text += (f", of them {summary['episodes_this_run']:,} in this run "
+                 f"({summary['seconds_this_run']:.1f} s)")
+    return text
 
 
 def cmd_learn(args) -> int:
     from jaxbasin.basins.basin import compare_masks
-    from jaxbasin.experiments.basins import Experiment, pd_basins, read_slice
-    from jaxbasin.learn.qlearning import learn
+    from jaxbasin.experiments.basins import finish_experiment, pd_basins
+    from jaxbasin.learn.qlearning import extend_state, learn
     from jaxbasin.plots import plot_pd_basins, save_experiment_figures
 
-    if args.episodes is not None and args.episodes < 1:
-        raise ValueError(f"--episodes must be a positive integer, got {args.episodes}")
+    counts = _check_learn_options(args)  # before anything is built or allocated
     lead = True
     if args.num_processes > 1 or args.coordinator:
         from jaxbasin.learn.distributed import init_distributed
 
         if not args.coordinator:
             raise ValueError("--num-processes needs --coordinator HOST:PORT")
+        if not 0 <= args.process_id < args.num_processes:
+            raise ValueError(f"--process-id must be in 0..{args.num_processes - 1} (one per "
+                             f"process of --num-processes {args.num_processes}), got "
+                             f"{args.process_id}")
         init_distributed(args.coordinator, args.num_processes, args.process_id)
         import jax
 
@@ -215,23 +316,53 @@ def cmd_learn(args) -> int:
             args.devices = len(jax.devices())
     if args.devices is None:
         args.devices = 1
-    if args.batch is not None and args.batch < 1:
-        raise ValueError(f"--batch must be a positive integer, got {args.batch}")
-    setup = make_setup(args.system, grid=_parse_grid(args.grid, args.system),
-                       passive=args.passive, batch=args.batch, horizon=args.horizon,
-                       episodes=args.episodes)
+    out = prepare_out(args.out or f"runs/{args.system}{'-passive' if args.passive else ''}")
+    meta = None
+    if args.resume:
+        meta = checkpoint.read_meta(out)
+    elif checkpoint.has_checkpoint(out) and not args.force:
+        checkpoint.refuse_overwrite(out)
+    episodes = args.episodes
+    if episodes is None and meta is not None:  # --resume alone: the checkpoint's run
+        episodes = int(meta.get("episodes", meta["settings"].get("episodes", 0))) or None
+    setup = make_setup(args.system, grid=counts, passive=args.passive, batch=args.batch,
+                       horizon=args.horizon, episodes=episodes)
     episodes = setup.episodes
     if setup.cfg.batch > episodes:
+        warn(f"--batch {setup.cfg.batch} is more than the {episodes:,} episodes: using batch "
+             f"{episodes:,}")
         setup = dataclasses.replace(setup, cfg=dataclasses.replace(setup.cfg, batch=episodes))
-    out = Path(args.out or f"runs/{args.system}{'-passive' if args.passive else ''}")
-    out.mkdir(parents=True, exist_ok=True)
+    rounds = episodes / setup.cfg.batch
+    if rounds < MIN_ROUNDS:
+        warn(f"--batch {setup.cfg.batch:,} is large against the {episodes:,} episodes: "
+             f"{rounds:.3g} rounds (episodes / batch), fewer than {MIN_ROUNDS}; every slot "
+             "of a round reads the tables as they were when it started, so the basin comes "
+             f"out too small (try --batch {max(1, episodes // (4 * MIN_ROUNDS)):,} or more "
+             "--episodes)")
     settings = {**setup.settings(), "episodes": episodes}
-    state = _load_checkpoint(out, settings, args.seed) if args.resume else None
+    state, seconds_before, done_before = None, 0.0, 0
+    if meta is not None:
+        checkpoint.check_meta(out, meta, settings, args.seed)
+        expected = (setup.cfg.n_tables, setup.task.grid.n_cells, setup.task.n_actions)
+        state = checkpoint.load_state(out, meta, expected, setup.cfg.batch)
+        try:
+            state = extend_state(state, setup.task, setup.cfg, args.seed, episodes)
+        except ValueError as err:
+            raise ValueError(f"--resume --episodes {episodes}: {err}") from None
+        seconds_before = meta.get("seconds_total")  # None: written by an older jaxbasin
+        done_before = int(meta["episodes_done"])
+    elif args.force and lead:
+        checkpoint.discard(out)
     # In a multi-process run every process learns; process 0 alone reports and writes.
     with StopAtChunk() as stop:
         progress = Progress(episodes, setup.cfg.eps, quiet=args.json or not lead, stop=stop,
-                            checkpoint=(lambda st, d: _save_checkpoint(
-                                out, settings, args.seed, st, d)) if lead else None)
+                            done0=done_before)
+
+        def save(st, done):
+            total = None if seconds_before is None else seconds_before + progress.seconds
+            checkpoint.save(out, settings, args.seed, st, done, episodes, total)
+
+        progress.checkpoint = save if lead else None
         result = learn(setup.task, setup.cfg, episodes, seed=args.seed, state=state,
                        on_chunk=progress, devices=args.devices)
     if not lead:
@@ -240,19 +371,20 @@ def cmd_learn(args) -> int:
         print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
               "keeps them: rerun with --resume to continue", file=sys.stderr)
         return 130
-    mask, value = read_slice(setup, result.q)
-    exp = Experiment(setup, result, mask, value, compare_masks(mask, setup.reference))
-    summary = exp.summary()
+    timings = _timings(result, seconds_before, meta is not None)
+    exp = finish_experiment(setup, result)
+    summary = {**exp.summary(), **timings}
     np.savez_compressed(out / "q.npz", q=result.q, curve=result.curve)
     names = list(setup.axes)
     np.savez_compressed(out / "basin.npz", **{names[0]: setup.axes[names[0]],
                                               names[1]: setup.axes[names[1]]},
-                        mask=mask, value=value, reference=setup.reference)
+                        mask=exp.mask, verified=exp.verified, value=exp.value,
+                        reference=setup.reference)
     figures = save_experiment_figures(exp, out)
     if args.system == "compass-walker" and not args.passive and not args.no_pd:
         t0 = time.perf_counter()
         pd = pd_basins(setup.task.system)
-        fig = plot_pd_basins(pd, learned=mask)
+        fig = plot_pd_basins(pd, learned=exp.mask)
         fig.savefig(out / "pd_basins.png", dpi=110)
         figures.append(str(out / "pd_basins.png"))
         summary["pd_basins"] = {
@@ -260,21 +392,24 @@ def cmd_learn(args) -> int:
             for k, v in pd["basins"].items()}
         summary["pd_seconds"] = time.perf_counter() - t0
     summary["figures"] = figures
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    write_json(out / "summary.json", summary)  # strict JSON: NaN and inf become null
     if args.json:
-        print(json.dumps(summary, indent=2, default=_json_default))
+        print(dumps(summary))
     else:
-        print(f"{summary['episodes']:,} episodes in {summary['seconds']:.1f} s "
-              f"({summary['episodes_per_s']:,.0f} episodes/s, compile "
-              f"{summary['compile_seconds']:.1f} s); basin {summary['basin_cells']:,} cells; "
+        print(f"{_timing_line(summary)}; basin {summary['basin_cells']:,} cells; "
               f"vs {setup.reference_name}: IoU {summary['iou']:.3f}, precision "
-              f"{summary['precision']:.3f}, recall {summary['recall']:.3f}\nwrote {out}/")
+              f"{summary['precision']:.3f}, recall {summary['recall']:.3f}; verified basin "
+              f"(greedy rollouts): IoU {summary['verified']['iou']:.3f}, precision "
+              f"{summary['verified']['precision']:.3f}, recall "
+              f"{summary['verified']['recall']:.3f}\nwrote {out}/")
     return 0
 
 
 def cmd_sweep(args) -> int:
-    from jaxbasin.experiments.sweep import plot_sweep, sweep
+    from jaxbasin.experiments.sweep import plot_sweep, sweep, sweep_plan
 
+    if args.system not in ("cubic", "compass-walker"):
+        raise ValueError(f"sweep knows cubic and compass-walker, got {args.system!r}")
     if args.grids is None:
         args.grids = "12,24,48,96" if args.system == "cubic" else "12,24,36,48"
     try:
@@ -282,8 +417,21 @@ def cmd_sweep(args) -> int:
     except ValueError:
         raise ValueError(f"--grids must be cell counts like 12,24,48, got {args.grids!r}") \
             from None
-    out = Path(args.out or f"runs/sweep-{args.system}")
-    out.mkdir(parents=True, exist_ok=True)
+    if min(grids) < 2:
+        raise ValueError(f"--grids must be cell counts >= 2, got {args.grids!r}")
+    per_cell = args.episodes_per_cell
+    if per_cell is None:
+        per_cell = 200 if args.system == "cubic" else 1000
+    for n in sorted(set(grids), reverse=True):
+        counts, episodes, _ = sweep_plan(args.system, n, per_cell)
+        footprint = learn_footprint(args.system, counts, passive=False)
+        check_learn_size("--grids", f"{args.grids} (grid {','.join(map(str, counts))})",
+                         counts, footprint, 65536, what="grid")
+        if episodes >= INT32_MAX - 65536:
+            raise ValueError(f"--episodes-per-cell {per_cell}: grid {n} would run "
+                             f"{episodes:,} episodes, more than the engine's int32 episode "
+                             "ids allow (2^31)")
+    out = prepare_out(args.out or f"runs/sweep-{args.system}")
 
     def show(row):
         if not args.json:
@@ -291,15 +439,14 @@ def cmd_sweep(args) -> int:
                   f"episodes {row.episodes:>10,}  {row.seconds:7.1f} s  IoU {row.iou:.3f}  "
                   f"precision {row.precision:.3f}  recall {row.recall:.3f}", flush=True)
 
-    per_cell = args.episodes_per_cell or (200 if args.system == "cubic" else 1000)
     rows = sweep(args.system, grids, per_cell, seed=args.seed, on_row=show)
     table = {"system": args.system, "episodes_per_cell": per_cell,
              "seed": args.seed, "rows": [r.as_dict() for r in rows]}
-    (out / "sweep.json").write_text(json.dumps(table, indent=2))
+    write_json(out / "sweep.json", table)
     fig = plot_sweep(rows, args.system)
     fig.savefig(out / "sweep.png", dpi=110)
     if args.json:
-        print(json.dumps(table, indent=2))
+        print(dumps(table))
     else:
         print(f"wrote {out}/sweep.json and sweep.png")
     return 0
@@ -313,11 +460,23 @@ def _json_default(v):
     return str(v)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the CLI's error format: one line ``jaxbasin: error: ...`` naming the
+    option and the value (argparse's own wording), and where the options are explained;
+    exit status 2. Sub-command parsers are made of this class too."""
+
+    def error(self, message):
+        self.exit(2, f"jaxbasin: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from jaxbasin import __version__
+
+    parser = Parser(
         prog="jaxbasin",
         description="Basins of attraction and balance of hybrid systems by batched tabular RL.",
     )
+    parser.add_argument("--version", action="version", version=f"jaxbasin {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("systems", help="list the systems with their parameters and defaults")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
@@ -325,21 +484,35 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("learn", help="learn a basin by batched Q-learning and check it")
     p.add_argument("system", help=f"one of {', '.join(LEARNABLE)}")
-    p.add_argument("--episodes", type=int, help="episodes (default: the thesis's numbers)")
-    p.add_argument("--batch", type=int, help="episodes per vmapped batch")
+    p.add_argument("--episodes", type=positive_int,
+                   help="episodes (default: the thesis's numbers; with --resume alone the "
+                        "checkpoint's, a larger number extends the run)")
+    p.add_argument("--batch", type=positive_int,
+                   help=f"episodes per vmapped batch (a warning below {MIN_ROUNDS} rounds, "
+                        "i.e. batch above episodes / 16)")
     p.add_argument("--grid", help="'thesis' or cells per axis, e.g. 48,48,34,34")
     p.add_argument("--passive", action="store_true", help="no control (one action: 0)")
-    p.add_argument("--horizon", type=int, help="decisions per episode (default 10 / 20)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--horizon", type=horizon_int,
+                   help="decisions per episode (default 10 / 20)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="integer in [0, 2^63) fixing the initial tables and every episode "
+                        "(default 0)")
     p.add_argument("--out", help="output folder (default runs/SYSTEM)")
-    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the checkpoint in --out (same options; a larger "
+                        "--episodes extends a finished run)")
+    p.add_argument("--force", action="store_true",
+                   help="delete a checkpoint in --out and start afresh (without --resume or "
+                        "--force a run into a folder holding one stops)")
     p.add_argument("--no-pd", action="store_true", help="skip the PD comparison (Fig. 5.8)")
-    p.add_argument("--devices", type=int, default=None,
+    p.add_argument("--devices", type=positive_int, default=None,
                    help="split the slots across D devices (CPU: one per core; default 1, or "
                         "every device of every process with --num-processes)")
     p.add_argument("--coordinator", help="HOST:PORT of process 0 (multi-process run)")
-    p.add_argument("--num-processes", type=int, default=1, help="processes in the run")
-    p.add_argument("--process-id", type=int, default=0, help="this process, 0..P-1")
+    p.add_argument("--num-processes", type=positive_int, default=1,
+                   help="processes in the run")
+    p.add_argument("--process-id", type=nonnegative_int, default=0,
+                   help="this process, 0..P-1")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.set_defaults(func=cmd_learn)
 
@@ -349,15 +522,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cells on the first axis per run (default 12,24,48,96; the compass "
                         "walker's default stops at 48: 96 needs a 3.3 GB table, 13 GB of "
                         "memory and about 12 minutes on 2 cores)")
-    p.add_argument("--episodes-per-cell", type=int, default=None,
+    p.add_argument("--episodes-per-cell", type=positive_int, default=None,
                    help="episodes per cell of the start region (default 200 cubic, 1000 walker)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="integer in [0, 2^63), the same for every grid (default 0)")
     p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
     add_bench_parser(sub)
     add_connect_parser(sub)
+    add_simulate_parser(sub)
     return parser
 
 
@@ -370,16 +545,51 @@ def use_host_devices(n: int) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
 
 
+def _error(message) -> int:
+    print(f"jaxbasin: error: {message}", file=sys.stderr, flush=True)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if (getattr(args, "devices", 1) or 1) > 1 and getattr(args, "num_processes", 1) == 1:
-        use_host_devices(args.devices)
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit status: 0,
+    2 with one ``jaxbasin: error: ...`` line for bad input, files or sizes, 130 when
+    interrupted; ``--help`` and ``--version`` return 0 once printed."""
+    interactive = argv is None
     try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as stop:  # argparse: --help, --version, or its error line
+            return stop.code if isinstance(stop.code, int) else 2
+        devices = getattr(args, "devices", 1) or 1
+        if devices > 1 and getattr(args, "num_processes", 1) == 1:
+            cores = os.cpu_count() or 1
+            if devices > cores and "xla_force_host_platform_device_count" not in \
+                    os.environ.get("XLA_FLAGS", ""):
+                return _error(f"--devices {devices}: this machine has {cores} CPU core(s), "
+                              f"one device each; give --devices 1..{cores}")
+            use_host_devices(devices)
         return int(args.func(args) or 0)
     except ValueError as err:  # bad input: one clear line, no traceback
-        print(f"jaxbasin: error: {err}", file=sys.stderr)
-        return 2
+        return _error(err)
+    except OSError as err:  # a file or folder that cannot be read or written
+        where = f" {err.filename}" if getattr(err, "filename", None) else ""
+        return _error(f"cannot access{where}: {err.strerror or err}")
+    except MemoryError:
+        return _error("out of memory: give a smaller --grid or --batch")
+    except KeyboardInterrupt:
+        print("jaxbasin: interrupted", file=sys.stderr, flush=True)
+        return 130
+    except Exception as err:  # XLA's out-of-memory errors are runtime errors
+        if "RESOURCE_EXHAUSTED" in str(err) or "Out of memory" in str(err):
+            return _error(f"out of memory ({str(err).splitlines()[0][:200]}): give a "
+                          "smaller --grid or --batch")
+        raise
+    finally:
+        if interactive:
+            # A Ctrl-C while the interpreter shuts down (JAX's atexit callbacks) would print
+            # 'Exception ignored in atexit callback ... KeyboardInterrupt'.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 if __name__ == "__main__":

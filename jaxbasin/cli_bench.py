@@ -11,10 +11,18 @@ the baselines are {"numpy_bitset"} and slope, interval and substeps are null.
 
 from __future__ import annotations
 
-import json
-
 from jaxbasin.bench import BENCH_SYSTEMS, MTABLE_SYSTEM
-from jaxbasin.systems.compass_walker import THESIS_INTERVAL
+from jaxbasin.cli_checks import (
+    dumps,
+    finite_float,
+    flight_name,
+    horizon_int,
+    positive_float,
+    positive_int,
+)
+
+#: ``--flight`` (and ``connect --transition``) values; 'closed_form' is accepted too.
+FLIGHTS = ("integrator", "closed-form")
 
 
 def add_bench_parser(subparsers) -> None:
@@ -23,55 +31,95 @@ def add_bench_parser(subparsers) -> None:
         "bench", help="measure learning episodes/s against NumPy and scipy baselines")
     p.add_argument("systems", nargs="*", metavar="SYSTEM",
                    help=f"one or more of {', '.join(BENCH_SYSTEMS)} (default compass-walker)")
-    p.add_argument("--batch", type=int, nargs="+", metavar="B",
+    p.add_argument("--batch", type=positive_int, nargs="+", metavar="B",
                    help="batch size(s) (default: 65536 for the compass walker, 4096 for "
                         "multi-surface-ball)")
-    p.add_argument("--devices", type=int, default=1,
-                   help="JAX devices to split each batch over (on a CPU set XLA_FLAGS="
-                   "--xla_force_host_platform_device_count=D before starting)")
-    p.add_argument("--repeats", type=int, default=3, help="timed runs per batch (median)")
-    p.add_argument("--episodes", type=int,
+    p.add_argument("--devices", type=positive_int, default=1,
+                   help="JAX devices to split each batch over (on a CPU one per core; "
+                        "XLA_FLAGS=--xla_force_host_platform_device_count=D is set for you)")
+    p.add_argument("--repeats", type=positive_int, default=3,
+                   help="timed runs per batch (median)")
+    p.add_argument("--episodes", type=positive_int,
                    help="episodes per timed JAX run (the NumPy runs learn as many)")
-    p.add_argument("--scipy-episodes", type=int, help="episodes of the scipy baseline")
+    p.add_argument("--scipy-episodes", type=positive_int,
+                   help="episodes of the scipy baseline (compass-walker, cubic)")
     p.add_argument("--no-baselines", action="store_true", help="measure the JAX engine only")
-    p.add_argument("--slope", type=float, default=0.009, help="compass-walker slope (rad)")
-    p.add_argument("--interval", type=float, default=THESIS_INTERVAL,
+    p.add_argument("--slope", type=finite_float, default=None,
+                   help="compass-walker slope (rad; default 0.009)")
+    p.add_argument("--interval", type=positive_float, default=None,
                    help="compass-walker decision interval (τ; default 0.3132 = 0.1 s)")
-    p.add_argument("--substeps", type=int, default=4, help="RK4 substeps per decision")
-    p.add_argument("--horizon", type=int,
+    p.add_argument("--substeps", type=positive_int, default=None,
+                   help="compass-walker RK4 substeps per decision (default 4)")
+    p.add_argument("--horizon", type=horizon_int,
                    help="decisions per episode (default 10 / 20; multi-surface-ball: 1)")
-    p.add_argument("--flight", choices=("integrator", "closed_form"), default="integrator",
+    p.add_argument("--flight", type=flight_name, choices=FLIGHTS, default=None,
                    help="multi-surface-ball flights, on both sides: the hybrid integrator "
-                        "(default, as connect) or the exact apex map (times the M-table "
-                        "logic alone)")
+                        "(default, as connect) or the exact apex map, closed-form (times the "
+                        "M-table logic alone; closed_form is accepted too)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=cmd_bench)
 
 
-def cmd_bench(args) -> int:
-    from jaxbasin.bench import bench_system, check_devices
+#: Options that only some systems use (refused when no system named uses them).
+_ONLY_FOR = {"slope": ("compass-walker",), "interval": ("compass-walker",),
+             "substeps": ("compass-walker",), "flight": (MTABLE_SYSTEM,),
+             "scipy_episodes": ("compass-walker", "cubic")}
 
-    check_devices(args.devices)  # refuse before any measurement
+
+def check_bench_args(args) -> list[str]:
+    """The systems to benchmark, after refusing options none of them uses and sizes this
+    machine cannot hold (ValueError naming the option)."""
+    from jaxbasin.cli_checks import INT32_MAX, SLOT_BYTES, check_bytes
+
     systems = args.systems or ["compass-walker"]
     for name in systems:
         if name not in BENCH_SYSTEMS:
             raise ValueError(f"unknown benchmark system {name!r}; known: "
                              f"{', '.join(BENCH_SYSTEMS)}")
-    if args.batch is not None and min(args.batch) < 1:
-        raise ValueError(f"--batch must be positive integers, got {args.batch}")
+    for option, users in _ONLY_FOR.items():
+        if getattr(args, option) is not None and not set(users) & set(systems):
+            raise ValueError(f"--{option.replace('_', '-')}: only {' and '.join(users)} "
+                             f"use it, not {', '.join(systems)}")
+    if args.scipy_episodes is not None and args.no_baselines:
+        raise ValueError("--scipy-episodes sets a baseline that --no-baselines skips: give "
+                         "one of them")
+    if args.devices > 1 and MTABLE_SYSTEM in systems:
+        raise ValueError(f"--devices {args.devices}: {MTABLE_SYSTEM}'s M-table learner runs "
+                         "on one device")
+    for b in args.batch or ():
+        if args.episodes is not None and args.episodes + b > INT32_MAX or b > INT32_MAX // 2:
+            raise ValueError(f"--batch {b}: the engine numbers episodes in int32; batch and "
+                             "episodes must stay below 2^31")
+        check_bytes("--batch", str(b), SLOT_BYTES * b, f"a batch of {b:,} slots",
+                    f"--batch {max(1, b // 8):,} may fit")
+        if b % args.devices:
+            raise ValueError(f"--batch {b} must be divisible by --devices {args.devices}")
+    if args.episodes is not None and args.episodes > INT32_MAX // 2:
+        raise ValueError(f"--episodes {args.episodes}: the engine numbers episodes in int32: "
+                         "give fewer than 2^30")
+    return systems
+
+
+def cmd_bench(args) -> int:
+    from jaxbasin.bench import bench_system, check_devices
+
+    systems = check_bench_args(args)
+    check_devices(args.devices)  # refuse before any measurement
+    kw = {k: getattr(args, k) for k in ("slope", "interval", "substeps")
+          if getattr(args, k) is not None}
+    flight = (args.flight or "integrator").replace("-", "_")
     records = []
     for name in systems:
         rec = bench_system(name, batches=args.batch, devices=args.devices,
                            repeats=args.repeats, episodes=args.episodes,
                            scipy_episodes=args.scipy_episodes,
-                           baselines=not args.no_baselines, slope=args.slope,
-                           interval=args.interval, substeps=args.substeps,
-                           horizon=args.horizon, transition=args.flight)
+                           baselines=not args.no_baselines, horizon=args.horizon,
+                           transition=flight, **kw)
         records.append(rec)
         if not args.json:
             _print_record(rec)
     if args.json:
-        print(json.dumps(records, indent=2))
+        print(dumps(records))
     return 0
 
 

@@ -39,6 +39,19 @@ def walker_counts(n: int) -> tuple[int, int, int, int]:
     return (n, n, v, v)
 
 
+def sweep_plan(system: str, n: int, episodes_per_cell: int) -> tuple[tuple[int, ...], int,
+                                                                     float]:
+    """The grid (cells per axis), the episodes and the cell size along the first axis of
+    the sweep's run with ``n`` cells on the first axis (module docstring)."""
+    if system == "cubic":
+        return (n, n), episodes_per_cell * n * n, 4.0 / n
+    counts = walker_counts(n)
+    # cells of the sampled slice window θ in [0, 1], θ' in [-1.5, 0] (about)
+    start_cells = max(1, int(n * 1.0 / (2 * THESIS_WALKER_HALF_WIDTHS[0]) * n)) * \
+        max(1, counts[2] // 2)
+    return counts, episodes_per_cell * start_cells, 2 * THESIS_WALKER_HALF_WIDTHS[0] / n
+
+
 def sweep(system: str, grids=(12, 24, 48, 96), episodes_per_cell: int = 2000, seed: int = 0,
           batch: int | None = None, on_row=None) -> list[SweepRow]:
     """Learn and compare on each grid; returns one row per grid (see module docstring)."""
@@ -50,20 +63,12 @@ def sweep(system: str, grids=(12, 24, 48, 96), episodes_per_cell: int = 2000, se
         raise ValueError(f"episodes_per_cell must be >= 1, got {episodes_per_cell}")
     rows = []
     for n in grids:
+        counts, episodes, size = sweep_plan(system, n, episodes_per_cell)
         if system == "cubic":
-            counts = (n, n)
-            start_cells = n * n
             setup = cubic_setup(passive=False, counts=counts, umax=0.3,
-                                **({"batch": batch} if batch else {}))
-            size = 4.0 / n
+                                **({"batch": batch} if batch is not None else {}))
         else:
-            counts = walker_counts(n)
-            # cells of the sampled slice window θ in [0, 1], θ' in [-1.5, 0] (about)
-            start_cells = max(1, int(n * 1.0 / (2 * THESIS_WALKER_HALF_WIDTHS[0]) * n)) * \
-                max(1, counts[2] // 2)
-            setup = walker_setup(counts=counts, **({"batch": batch} if batch else {}))
-            size = 2 * THESIS_WALKER_HALF_WIDTHS[0] / n
-        episodes = episodes_per_cell * start_cells
+            setup = walker_setup(counts=counts, **({"batch": batch} if batch is not None else {}))
         exp = run_experiment(setup, episodes=episodes, seed=seed)
         c = exp.comparison
         row = SweepRow(list(counts), exp.setup.task.grid.n_cells, size, episodes,

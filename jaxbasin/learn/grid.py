@@ -50,11 +50,16 @@ class Grid:
     def multi_index(self, x):
         """Per-dimension cell indices of state(s) ``x`` (..., d) -> (..., d) int32 (clipped)."""
         x = jnp.asarray(x)
+        points = math.prod(x.shape[:-1])
         idx = []
         for i, e in enumerate(self.edges):
             inner = jnp.asarray(e)[1:-1].astype(x.dtype)
             # Count the interior edges at or below x: 0 .. n-1, i.e. clipped by construction.
-            idx.append(jnp.sum(x[..., i, None] >= inner, axis=-1).astype(jnp.int32))
+            if points * inner.shape[0] <= _COMPARE_ALL_LIMIT:
+                # every point against every edge: what the learning steps compile to
+                idx.append(jnp.sum(x[..., i, None] >= inner, axis=-1).astype(jnp.int32))
+            else:  # large read-outs: the same count by binary search, O(log n) per point
+                idx.append(_count_at_or_below(x[..., i], inner))
         return jnp.stack(idx, axis=-1)
 
     def cell_index(self, x):
@@ -77,6 +82,25 @@ class Grid:
             "cells": self.n_cells,
             "edges": [np.asarray(e).tolist() for e in self.edges],
         }
+
+
+#: Above this many point-edge pairs per axis (16 MB of booleans) ``multi_index`` counts by
+#: binary search instead of comparing every point with every edge at once.
+_COMPARE_ALL_LIMIT = 1 << 24
+
+
+def _count_at_or_below(x, inner):
+    """``sum(x[..., None] >= inner, -1)`` (int32) for increasing ``inner`` by binary search:
+    the same ``>=`` comparisons, so NaN counts 0 and -0.0 equals 0.0 exactly as there."""
+    n = int(inner.shape[0])
+    count = jnp.zeros(x.shape, jnp.int32)
+    step = 1 << max(n.bit_length() - 1, 0)
+    while step and n:
+        cand = count + step  # x >= inner[k] holds exactly for k < count (a true prefix)
+        ok = (cand <= n) & (x >= inner[jnp.minimum(cand, n) - 1])
+        count = jnp.where(ok, cand, count)
+        step >>= 1
+    return count
 
 
 def cell_centres(low: float, high: float, n: int) -> np.ndarray:

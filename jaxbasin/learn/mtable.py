@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.learn import bitset
+from jaxbasin.learn.qlearning import seed_key
 from jaxbasin.pytree import pytree_dataclass, static_field
 from jaxbasin.systems.base import GOAL, RUNNING
 
@@ -156,7 +157,7 @@ def learn_mtable(task, cfg: MConfig, episodes: int, seed: int = 0, m=None) -> MR
     All rounds run in one compiled call (compiled and timed separately first)."""
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    key = jax.random.PRNGKey(seed)
+    key = seed_key(seed)  # seeds 2^32 apart do not alias (qlearning.seed_key)
     m = init_mtable(task) if m is None else jnp.asarray(m, jnp.uint32)
     expected = (task.n_cells, task.n_actions, bitset.n_words(task.n_goal))
     if m.shape != expected:

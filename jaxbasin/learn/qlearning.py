@@ -173,9 +173,23 @@ def _uniform_action(u, n_actions: int):
     return jnp.minimum((u * n_actions).astype(jnp.int32), n_actions - 1)
 
 
+def seed_key(seed: int):
+    """The PRNG key of a run seed in [0, 2^63). ``jax.random.PRNGKey`` keeps only the low 32
+    bits (without x64), so seeds 2^32 apart would alias; the high bits are folded in. Seeds
+    below 2^32 give ``PRNGKey(seed)`` itself, so their tables are unchanged."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or \
+            not 0 <= int(seed) < 1 << 63:
+        raise ValueError(f"seed must be an integer in [0, 2^63), got {seed!r}")
+    seed = int(seed)
+    key = jax.random.PRNGKey(seed & 0xFFFFFFFF)
+    if seed >> 32:
+        key = jax.random.fold_in(key, seed >> 32)
+    return key
+
+
 def run_keys(seed: int):
     """The table-initialisation key and the 32-bit stream seed of a run with ``seed``."""
-    key_init, key_run = jax.random.split(jax.random.PRNGKey(seed))
+    key_init, key_run = jax.random.split(seed_key(seed))
     return key_init, jax.random.bits(key_run, (), jnp.uint32)
 
 
@@ -539,6 +553,39 @@ def state_from_arrays(arrays) -> dict:
             "sums": np.asarray(arrays["sums"]), "episodes": int(arrays["episodes"])}
 
 
+def extend_state(state: dict, task: Task, cfg: QConfig, seed: int, episodes: int) -> dict:
+    """``state`` (``LearnResult.state`` of a run of N episodes) made the state of a run of
+    ``episodes`` >= N episodes, to pass to ``learn(..., episodes, state=...)``.
+
+    If no slot has gone idle yet (an interrupted run whose every slot still holds an
+    episode), the total only decides future restarts, so the continued run is exactly the
+    uninterrupted run of ``episodes`` episodes. A finished run (all N episodes done) is
+    continued by a second phase: the slots start episodes N, N+1, ... afresh (each episode's
+    random numbers are those of its id under ``seed``, as always) from the finished run's
+    tables and curve. That is exactly the uninterrupted longer run at ``batch = 1``; with
+    more slots it differs from it, because the last rounds of the first phase ran with
+    draining slots (the longer run would have refilled them), but it is deterministic and
+    resumable like any run. A run interrupted while its last episodes were finishing (some
+    slots idle, not all done) cannot be extended: finish it first."""
+    old = int(state["episodes"])
+    if episodes == old:
+        return state
+    if episodes < old:
+        raise ValueError(f"episodes ({episodes:,}) must be at least the {old:,} of the run to "
+                         "continue (a run cannot be shortened)")
+    slots = state["slots"]
+    if np.all(np.asarray(slots.episode) >= 0):
+        return {**state, "episodes": episodes}
+    finished = int(np.asarray(slots.finished))
+    if finished < old:
+        raise ValueError(f"the run was interrupted while its last episodes finished "
+                         f"({finished:,} of {old:,} done): continue it to {old:,} episodes "
+                         "first, then extend it")
+    _, seed32 = run_keys(seed)
+    fresh = init_slots(task, cfg, seed32, old, episodes)
+    return {**state, "slots": jax.tree.map(np.asarray, fresh), "episodes": episodes}
+
+
 def _bin_curve(counts, sums, batch: int) -> np.ndarray:
     """Mean return per ``batch`` consecutive finished episodes (the last bin may be short)."""
     ends = np.cumsum(counts)
@@ -617,8 +664,9 @@ def learn(task: Task, cfg: QConfig, episodes: int, seed: int = 0, state: dict | 
         slots = jax.tree.map(lambda x: _to_global(x, sharding if np.ndim(x) else replicated),
                              slots)
     t0 = time.perf_counter()
-    compiled = _run_steps_jit.lower(task, cfg, q, slots, seed32, episodes,
-                                    steps=steps_per_chunk, sharding=sharding).compile()
+    if int(_to_host(slots.finished)) < episodes:  # a finished run resumed: nothing to compile
+        compiled = _run_steps_jit.lower(task, cfg, q, slots, seed32, episodes,
+                                        steps=steps_per_chunk, sharding=sharding).compile()
     compile_seconds += time.perf_counter() - t0
 
     def snapshot(q, slots):
