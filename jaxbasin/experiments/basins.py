@@ -23,6 +23,7 @@ from jaxbasin.basins.references import (
     walker_passive_reference,
     walker_pd_reference,
 )
+from jaxbasin.basins.verified import verified_basin
 from jaxbasin.learn.grid import (
     THESIS_WALKER_COUNTS,
     cell_centres,
@@ -55,6 +56,8 @@ class Setup:
     reference_name: str
     episodes: int
     extras: dict = field(default_factory=dict)
+    #: decisions the verified read-out rolls out (None: the learning horizon)
+    verify_horizon: int | None = None
 
     def settings(self) -> dict:
         """Everything that made the run, for ``summary.json``."""
@@ -118,22 +121,33 @@ def _gridworld_reachable(world: Gridworld) -> np.ndarray:
 
 def cubic_setup(passive: bool = True, counts=(40, 40), batch: int = 4096,
                 episodes: int = 400_000, horizon: int = 20, umax: float = 0.5,
-                levels: int = 5) -> Setup:
+                levels: int = 5, gamma: float = 0.95, verify_horizon: int = 40) -> Setup:
     """Fig. 5.3: simulation 1 (passive) or 2 (controlled, ``levels`` inputs on ±umax) on a
-    uniform grid over [-2, 2]²; two tables: the goal (a, 0) and the sink (-a, 0)."""
+    uniform grid over [-2, 2]²; two tables: the goal (a, 0) and the sink (-a, 0).
+
+    γ = 0.95 (ours): with γ = 1 every action whose successor cell is still in the basin has
+    the same value, so the greedy policy is no controller (it dithers near the saddle, and
+    the verified read-out found 6.6 % of the basin); with γ < 1 values rank actions by the
+    decisions still needed. Paths from the far side of the window take up to ~40 decisions
+    (10 time units) under maximum push, longer than the 20-decision episodes (values still
+    travel back: truncated episodes bootstrap), so the verified read-out rolls out
+    ``verify_horizon`` = 40 decisions."""
     controls = (0.0,) if passive else tuple(np.linspace(-umax, umax, levels).tolist())
     cubic = CubicLinear(controls=controls)
     grid = uniform_grid([-2.0, -2.0], [2.0, 2.0], list(counts))
     sampler = BoxSampler(jnp.asarray([-2.0, -2.0]), jnp.asarray([2.0, 2.0]))
-    cfg = QConfig(batch=batch, horizon=horizon, reward_schemes=((GOAL,), (FAIL,)))
+    cfg = QConfig(batch=batch, horizon=horizon, gamma=gamma,
+                  reward_schemes=((GOAL,), (FAIL,)))
     x1, x2 = _raster(((-2.0, 2.0), (-2.0, 2.0)), 2 * max(counts))
     mesh = np.stack(np.meshgrid(x1, x2, indexing="ij"), axis=-1).reshape(-1, 2)
-    reference = cubic_reference(cubic, mesh[:, 0]).reshape(len(x1), len(x2))
-    name = "analytic: x1 > 0" if passive else f"analytic: x1 > x_c for umax = {umax:g}"
+    reference = cubic_reference(cubic, mesh[:, 0], mesh[:, 1]).reshape(len(x1), len(x2))
+    name = ("analytic: x1 > 0" if passive else
+            f"exact: max push u = {umax:g} against the sink square, no time limit")
     return Setup("cubic", Task(cubic, grid, sampler), cfg, {"x1": x1, "x2": x2}, mesh,
                  reference, name, episodes,
                  {"interval": float(cubic.interval), "substeps": cubic.substeps,
-                  "horizon": horizon, "passive": passive})
+                  "horizon": horizon, "passive": passive, "verify_horizon": verify_horizon},
+                 verify_horizon=verify_horizon)
 
 
 def walker_setup(passive: bool = False, counts=THESIS_WALKER_COUNTS, batch: int = 65536,
@@ -172,7 +186,10 @@ def walker_setup(passive: bool = False, counts=THESIS_WALKER_COUNTS, batch: int 
 
 @dataclass
 class Experiment:
-    """A finished run: the setup, the learning result, and the basin read on the slice."""
+    """A finished run: the setup, the learning result, and the basin read on the slice two
+    ways: ``mask`` (max_a Q > eps, the thesis's Conjecture 5.1) and ``verified`` (points
+    from which some first action and then the greedy policy reach the goal in simulation,
+    ``jaxbasin.basins.verified``), each with its comparison against the reference."""
 
     setup: Setup
     result: LearnResult
@@ -180,6 +197,8 @@ class Experiment:
     value: np.ndarray
     comparison: BasinComparison
     extras: dict[str, Any] = field(default_factory=dict)
+    verified: np.ndarray | None = None
+    verified_comparison: BasinComparison | None = None
 
     def summary(self) -> dict:
         r = self.result
@@ -193,6 +212,9 @@ class Experiment:
             "basin_cells": int((np.asarray(r.q[0]).max(-1) > self.setup.cfg.eps).sum()),
             "slice_points_in_basin": int(self.mask.sum()),
             **{k: v for k, v in self.comparison.as_dict().items()},
+            **({"verified": {"slice_points_in_basin": int(self.verified.sum()),
+                             **self.verified_comparison.as_dict()}}
+               if self.verified is not None else {}),
             "interrupted": r.interrupted,
         }
 
@@ -209,13 +231,36 @@ def read_slice(setup: Setup, q) -> tuple[np.ndarray, np.ndarray]:
     return mask, value
 
 
-def run_experiment(setup: Setup, episodes: int | None = None, seed: int = 0, **learn_kwargs
-                   ) -> Experiment:
-    """Learn the setup's task, read the basin on its slice, compare with the reference."""
+def read_verified(setup: Setup, q) -> np.ndarray:
+    """The verified basin on the setup's slice points (axes' shape): some first action, then
+    the greedy policy of table 0, reaches the goal within ``setup.verify_horizon`` decisions
+    (default: the learning horizon) in simulation."""
+    shape = tuple(len(a) for a in setup.axes.values())
+    horizon = setup.verify_horizon or setup.cfg.horizon
+    mask = verified_basin(setup.task, q, setup.slice_states, horizon).reshape(shape)
+    if setup.name == "gridworld":  # as in read_slice: the goal cell is not a start
+        mask[tuple(setup.task.system.goal)] = False
+    return mask
+
+
+def finish_experiment(setup: Setup, result: LearnResult, verify: bool = True) -> Experiment:
+    """Read a finished run's basin on the slice (both read-outs unless ``verify`` is False)
+    and compare each with the setup's reference."""
+    mask, value = read_slice(setup, result.q)
+    exp = Experiment(setup, result, mask, value, compare_masks(mask, setup.reference))
+    if verify:
+        exp.verified = read_verified(setup, result.q)
+        exp.verified_comparison = compare_masks(exp.verified, setup.reference)
+    return exp
+
+
+def run_experiment(setup: Setup, episodes: int | None = None, seed: int = 0,
+                   verify: bool = True, **learn_kwargs) -> Experiment:
+    """Learn the setup's task, read the basin on its slice, compare with the reference
+    (``finish_experiment``)."""
     episodes = setup.episodes if episodes is None else episodes
     result = learn(setup.task, setup.cfg, episodes, seed=seed, **learn_kwargs)
-    mask, value = read_slice(setup, result.q)
-    return Experiment(setup, result, mask, value, compare_masks(mask, setup.reference))
+    return finish_experiment(setup, result, verify)
 
 
 def pd_basins(walker: CompassWalker | None = None, gains=(25.0, 50.0, 100.0),

@@ -22,25 +22,43 @@ def _extent(a, b):
 
 
 def plot_basin(experiment, ax=None, title: str | None = None):
-    """max Q over the slice (colour), learned basin edge (white) and reference (black)."""
+    """max Q over the slice (colour; grey where no cell was credited), the learned basin's
+    edge (max_a Q > eps, white), the verified basin's edge (greedy rollouts reach the goal,
+    orange) and the reference (black dashed), with a legend."""
+    from matplotlib.lines import Line2D
+
     setup = experiment.setup
     (na, a), (nb, b) = setup.axes.items()
-    ax = ax or plt.figure(figsize=(6, 4.8)).gca()
+    ax = ax or plt.figure(figsize=(6.4, 5.6)).gca()
     value = np.where(experiment.value > setup.cfg.eps, experiment.value, np.nan)
     im = ax.imshow(value.T, origin="lower", extent=_extent(a, b), aspect="auto",
                    cmap="viridis", interpolation="nearest")
-    ax.set_facecolor("#22306b")  # cells never credited: below eps
+    ax.set_facecolor("0.75")  # never credited (max_a Q <= eps): outside the colormap
     plt.colorbar(im, ax=ax, label="max_a Q (cells above eps)")
+    handles = [Line2D([], [], color="white", lw=1.2, label="learned: max_a Q > eps"),
+               Line2D([], [], color="black", lw=1.5, ls="--", label=setup.reference_name),
+               Line2D([], [], color="0.75", lw=6, label="never credited")]
     ax.contour(a, b, experiment.mask.T.astype(float), levels=[0.5], colors="white",
-               linewidths=1.0)
+               linewidths=1.2)
+    if experiment.verified is not None:
+        ax.contour(a, b, experiment.verified.T.astype(float), levels=[0.5],
+                   colors="tab:orange", linewidths=1.4)
+        handles.insert(1, Line2D([], [], color="tab:orange", lw=1.4,
+                                 label="verified: greedy rollouts reach the goal"))
     ax.contour(a, b, setup.reference.T.astype(float), levels=[0.5], colors="black",
                linewidths=1.5, linestyles="--")
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
+              fontsize=7, frameon=False)
     c = experiment.comparison
     ax.set_xlabel(_LABELS.get(na, na))
     ax.set_ylabel(_LABELS.get(nb, nb))
-    ax.set_title(title or f"{setup.name}: learned basin (white) vs reference (black dashed)\n"
-                 f"IoU {c.iou:.3f}, precision {c.precision:.3f}, recall {c.recall:.3f}",
-                 fontsize=9)
+    line = f"learned: IoU {c.iou:.3f}, precision {c.precision:.3f}, recall {c.recall:.3f}"
+    v = experiment.verified_comparison
+    if v is not None:
+        line += (f"\nverified: IoU {v.iou:.3f}, precision {v.precision:.3f}, "
+                 f"recall {v.recall:.3f}")
+    ax.set_title(title or f"{setup.name}: basin on the slice\n{line}", fontsize=9)
+    ax.figure.tight_layout()
     return ax.figure
 
 
