@@ -345,24 +345,38 @@ def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettin
     def f(x):
         return system.vector_field(x, u, mode)
 
+    return _locate(system, mode, u, x0, f0, event, tau, settings)[:2]
+
+
+def _locate(system, mode, u, x0, f0, event, tau, settings: IntegratorSettings):
+    """``locate_event`` plus the terminal status of the re-integrated state before the
+    Newton correction, whose vector field (and so the walker's cos(θ - γ)) is already
+    computed there: the terminal sets are resolved at the step's scale, and the correction
+    moves the state by O(h^5)."""
+
+    def f(x):
+        return system.vector_field(x, u, mode)
+
     if settings.locate == "off":
-        return x0, tau
+        return x0, tau, system.terminal(x0, mode)
     xe = rk4_step(f, x0, tau, k1=f0)
     fe = f(xe)
     ge, de = jax.jvp(lambda x: system.guards(x, mode)[event], (xe,), (fe,))
     dt = -ge / jnp.where(de == 0, 1.0, de)
     dt = jnp.where(jnp.isfinite(dt), dt, 0.0)
-    return xe + dt * fe, tau + dt
+    return xe + dt * fe, tau + dt, system.terminal(xe, mode)
 
 
-def reset_unless_terminal(system, xe, mode, event):
+def reset_unless_terminal(system, xe, mode, event, before=None):
     """The jump at an event located at ``xe``: the system's reset, unless ``xe`` already lies
     in a terminal set, which the trajectory then reached first (it was outside at the step's
     start). The compass walker's stance foot that lifts off just before a heel strike has a
     negative normal force at the strike: that trajectory fails, it does not step (issue 10).
     Returns (x, mode, status) with int32 mode and status."""
     x_plus, mode_plus, status_plus = system.reset(xe, mode, event)
-    before = jnp.asarray(system.terminal(xe, mode), jnp.int32)
+    if before is None:
+        before = system.terminal(xe, mode)
+    before = jnp.asarray(before, jnp.int32)
     first = before != RUNNING
     return (jnp.where(first, xe, x_plus),
             jnp.where(first, mode, jnp.asarray(mode_plus, jnp.int32)).astype(jnp.int32),
@@ -534,9 +548,11 @@ def _finalize(system, state: SimState, f0, u, root, settings):
     if settings.locate == "off":
         f = lambda x: system.vector_field(x, u, state.mode)  # noqa: E731
         xe = rk4_step(f, state.x, tau, k1=f0)
+        before = None
     else:
-        xe, tau = locate_event(system, state.mode, u, state.x, f0, event, tau, settings)
-    x_plus, mode_plus, status_plus = reset_unless_terminal(system, xe, state.mode, event)
+        xe, tau, before = _locate(system, state.mode, u, state.x, f0, event, tau, settings)
+    x_plus, mode_plus, status_plus = reset_unless_terminal(system, xe, state.mode, event,
+                                                           before)
     done = SimState(x_plus, mode_plus, status_plus, state.t + tau, state.events + 1)
     return jax.tree.map(lambda a, b: jnp.where(is_pending, a, b), done, state)
 
