@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import walker_oracle as oracle
+import walker_replay
 
 from jaxbasin.simulate import decision_step, initial_state, integrate
 from jaxbasin.systems import FAIL, GOAL, RUNNING, BouncingBall, CompassWalker
@@ -85,44 +86,11 @@ def test_ball_on_the_floor_moving_up_is_no_event(x64):
     assert float(st.x[0]) == pytest.approx(0.1 - 0.5 * ball.gravity * 0.01, abs=1e-9)
 
 
-def _pd_indices(x, gain, ref, xp):
-    """Quantized PD swing-leg torque: nearest of the 19 levels to K(φ_ref - φ) - 2√K φ'."""
-    torque = gain * (ref - x[..., 1]) - 2.0 * xp.sqrt(gain) * x[..., 3]
-    return xp.clip(xp.round((torque - LEVELS[0]) / (LEVELS[1] - LEVELS[0])), 0,
-                   len(LEVELS) - 1).astype(xp.int32)
-
-
 def test_actuated_replay_agrees_with_scipy():
-    """200 episodes of quantized PD swing-leg control (gains 10..200, so the torque often
-    saturates at ±15: the strong torques where strikes were lost) from random slice points,
-    at learning settings (decisions of 0.3132 τ, four RK4 steps each, float32), against
-    scipy with events at rtol 1e-10. Before issue 10's fixes about 15 % of scipy's successes
-    came out as FAIL or RUNNING on such trajectories."""
-    n, horizon = 200, 10
-    rng = np.random.default_rng(2)
-    theta, dtheta = rng.uniform(0.05, 0.8, n), rng.uniform(-1.2, 0.0, n)
-    gain, ref = rng.uniform(10.0, 200.0, n), rng.uniform(-0.7, -0.2, n)
-    x0 = np.asarray(WALKER.slice_to_state(jnp.asarray(theta, jnp.float32),
-                                          jnp.asarray(dtheta, jnp.float32)))
-
-    @jax.jit
-    def run(x0, gain, ref):
-        def one(x, k, r):
-            def body(st, _):
-                return decision_step(WALKER, st, _pd_indices(st.x, k, r, jnp)), None
-            return jax.lax.scan(body, initial_state(x), None, length=horizon)[0].status
-        return jax.vmap(one)(x0, gain, ref)
-
-    got = np.asarray(run(jnp.asarray(x0), jnp.asarray(gain, jnp.float32),
-                         jnp.asarray(ref, jnp.float32)))
-    want = np.zeros(n, int)
-    for i in range(n):
-        y = x0[i].astype(float)
-        for _ in range(horizon):
-            status, y, _ = oracle.decision(y, LEVELS[_pd_indices(y, gain[i], ref[i], np)],
-                                           float(WALKER.interval))
-            if status != RUNNING:
-                break
-        want[i] = status
+    """200 episodes of quantized PD swing-leg control (``walker_replay``) against scipy with
+    events at rtol 1e-10. Before issue 10's fixes about 15 % of scipy's successes came out as
+    FAIL or RUNNING on such trajectories (4.7 % of all 1,500 in benchmarks/replay_walker.py)."""
+    r = walker_replay.replay(200)
+    got, want = r["got"], r["want"]
     assert (want == GOAL).sum() > 50 and (want == FAIL).sum() > 50  # both outcomes tested
     assert np.mean(got == want) >= 0.995, np.flatnonzero(got != want)

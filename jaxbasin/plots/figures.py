@@ -35,7 +35,11 @@ def plot_basin(experiment, ax=None, title: str | None = None):
                    cmap="viridis", interpolation="nearest")
     ax.set_facecolor("0.75")  # never credited (max_a Q <= eps): outside the colormap
     plt.colorbar(im, ax=ax, label="max_a Q (cells above eps)")
-    handles = [Line2D([], [], color="white", lw=1.2, label="learned: max_a Q > eps"),
+    from matplotlib import patheffects
+
+    outline = [patheffects.withStroke(linewidth=2.6, foreground="black")]
+    handles = [Line2D([], [], color="white", lw=1.2, path_effects=outline,
+                      label="learned: max_a Q > eps"),
                Line2D([], [], color="black", lw=1.5, ls="--", label=setup.reference_name),
                Line2D([], [], color="0.75", lw=6, label="never credited")]
     ax.contour(a, b, experiment.mask.T.astype(float), levels=[0.5], colors="white",
