@@ -225,22 +225,25 @@ def read_slice(setup: Setup, q) -> tuple[np.ndarray, np.ndarray]:
     cells = np.asarray(setup.task.grid.cell_index(jnp.asarray(setup.slice_states,
                                                               jnp.float32)))
     value = np.asarray(q[0]).max(-1)[cells].reshape(shape)
-    mask = basin_at_points(q, setup.cfg.eps, setup.task.grid, setup.slice_states).reshape(shape)
+    mask = basin_at_points(q, setup.cfg.eps, setup.task.grid, setup.slice_states)
+    return _slice_mask(setup, mask), value
+
+
+def _slice_mask(setup: Setup, points) -> np.ndarray:
+    """A basin read-out at the slice points (P,) in the axes' shape. The gridworld's goal
+    cell is left out: its table row is never updated (as in its reference)."""
+    mask = np.asarray(points, bool).reshape(tuple(len(a) for a in setup.axes.values()))
     if setup.name == "gridworld":
         mask[tuple(setup.task.system.goal)] = False
-    return mask, value
+    return mask
 
 
 def read_verified(setup: Setup, q) -> np.ndarray:
     """The verified basin on the setup's slice points (axes' shape): some first action, then
     the greedy policy of table 0, reaches the goal within ``setup.verify_horizon`` decisions
     (default: the learning horizon) in simulation."""
-    shape = tuple(len(a) for a in setup.axes.values())
     horizon = setup.verify_horizon or setup.cfg.horizon
-    mask = verified_basin(setup.task, q, setup.slice_states, horizon).reshape(shape)
-    if setup.name == "gridworld":  # as in read_slice: the goal cell is not a start
-        mask[tuple(setup.task.system.goal)] = False
-    return mask
+    return _slice_mask(setup, verified_basin(setup.task, q, setup.slice_states, horizon))
 
 
 def finish_experiment(setup: Setup, result: LearnResult, verify: bool = True) -> Experiment:

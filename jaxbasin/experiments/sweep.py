@@ -69,7 +69,8 @@ def sweep(system: str, grids=(12, 24, 48, 96), episodes_per_cell: int = 2000, se
                                 **({"batch": batch} if batch is not None else {}))
         else:
             setup = walker_setup(counts=counts, **({"batch": batch} if batch is not None else {}))
-        exp = run_experiment(setup, episodes=episodes, seed=seed)
+        # The rows score the max-Q read-out only, so the verified one is not computed.
+        exp = run_experiment(setup, episodes=episodes, seed=seed, verify=False)
         c = exp.comparison
         row = SweepRow(list(counts), exp.setup.task.grid.n_cells, size, episodes,
                        exp.result.seconds, c.iou, c.precision, c.recall)

@@ -9,6 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib import patheffects  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
 from jaxbasin.systems.gridworld import MOVES  # noqa: E402
 
@@ -25,8 +27,6 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     """max Q over the slice (colour; grey where no cell was credited), the learned basin's
     edge (max_a Q > eps, white), the verified basin's edge (greedy rollouts reach the goal,
     orange) and the reference (black dashed), with a legend."""
-    from matplotlib.lines import Line2D
-
     setup = experiment.setup
     (na, a), (nb, b) = setup.axes.items()
     ax = ax or plt.figure(figsize=(6.4, 5.6)).gca()
@@ -35,8 +35,6 @@ def plot_basin(experiment, ax=None, title: str | None = None):
                    cmap="viridis", interpolation="nearest")
     ax.set_facecolor("0.75")  # never credited (max_a Q <= eps): outside the colormap
     plt.colorbar(im, ax=ax, label="max_a Q (cells above eps)")
-    from matplotlib import patheffects
-
     outline = [patheffects.withStroke(linewidth=2.6, foreground="black")]
     handles = [Line2D([], [], color="white", lw=1.2, path_effects=outline,
                       label="learned: max_a Q > eps"),

@@ -21,8 +21,9 @@ One integrator serves every continuous system. Per step of size ``h``:
    status ``ZENO`` instead of hanging.
 
 Enabling conditions (``guard_enabled``: the walker's heel strike needs the swing foot in
-front) are tested *at the crossing*, on the step's Hermite-interpolated state at the cubic's
-root, never at the step's ends: a crossing whose conditions fail there is not an event and
+front) are tested *at the crossing*, on the step's Hermite-interpolated state there (the
+learners' steps estimate the crossing cheaply, ``_crossing_estimate``), never at the step's
+ends: a crossing whose conditions fail there is not an event and
 integration continues through it. Before a reset is applied, the located event state is
 tested against the terminal sets: a trajectory that entered one earlier in the step (the
 walker's stance foot lifting off just before a heel strike) ends there, it does not jump.
@@ -171,9 +172,10 @@ def _downward_bracket(c0, c1, c2, c3, on_guard: bool = True):
         found = found | piece
         lo = jnp.where(piece, breaks[i], lo)
         hi = jnp.where(piece, breaks[i + 1], hi)
-    # A state exactly on the guard and moving inward (p(0) = 0, p'(0) < 0) crosses at s = 0:
-    # a ball resting at x = 0 with x' < 0 bounces instead of falling through the floor.
-    if on_guard:  # p(0) = 0 and p < 0 just after: the first non-zero coefficient is < 0
+    # A state exactly on the guard and moving inward crosses at s = 0 (a ball at x = 0 with
+    # x' <= 0 under gravity bounces instead of falling through the floor): p(0) = 0 and p < 0
+    # just after, i.e. the first non-zero coefficient is negative.
+    if on_guard:
         at_start = (c0 == 0) & ((c1 < 0) | ((c1 == 0) & ((c2 < 0) | ((c2 == 0) & (c3 < 0)))))
         found = found | at_start
         lo = jnp.where(at_start, zero, lo)
@@ -341,10 +343,6 @@ def _first_event(c: Crossing, iterations: int):
 def locate_event(system, mode, u, x0, f0, event, tau, settings: IntegratorSettings):
     """State and time at an event found at ``tau`` after ``x0``: RK4 re-integration of the
     partial step, then one Newton correction of the guard along the flow. Returns (xe, tau)."""
-
-    def f(x):
-        return system.vector_field(x, u, mode)
-
     return _locate(system, mode, u, x0, f0, event, tau, settings)[:2]
 
 
