@@ -1,7 +1,7 @@
 """float32 sine/cosine throughput on this backend: ``jnp.sin``/``jnp.cos`` vs
 ``jaxbasin.fastmath``, in one run.
 
-    .venv/bin/python benchmarks/trig.py
+    .venv/bin/python benchmarks/probes/trig.py
 
 Each variant evaluates a (sin, cos) pair of a (65536,) array 200 times inside one compiled
 ``fori_loop`` (the result feeds the next iteration, so nothing is hoisted), like the vector

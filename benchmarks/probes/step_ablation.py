@@ -1,6 +1,6 @@
 """Where a learning step's time goes: the thesis compass-walker step and its parts, timed alone.
 
-    .venv/bin/python benchmarks/step_ablation.py
+    .venv/bin/python benchmarks/probes/step_ablation.py
 
 B = 65536 slots on the thesis task (``walker_setup``), states taken after 20 learning steps
 (a realistic mix). Each part runs 16 times inside one compiled ``fori_loop`` (inputs varied
@@ -18,8 +18,10 @@ import time
 import jax
 import jax.numpy as jnp
 
-from jaxbasin.experiments.basins import walker_setup
+from jaxbasin.experiments.compass_walker import walker_setup
 from jaxbasin.learn import qlearning as ql
+from jaxbasin.learn import updates
+from jaxbasin.learn.slots import start_states
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import rk4_step
 
@@ -50,7 +52,7 @@ def main():
     key_init, seed = ql.run_keys(0)
     q = ql.init_tables(key_init, cfg, task.grid.n_cells, task.n_actions)
     slots = ql.init_slots(task, cfg, seed, 0, 10**9)
-    q, slots, *_ = ql._run_steps_jit(task, cfg, q, slots, seed, 10**9, steps=20)
+    q, slots, *_ = ql._q_chunk_jit(task, cfg, q, slots, seed, 10**9, steps=20)
     st = slots.state
     s = task.grid.cell_index(st.x)
     a = jnp.full((batch,), 3, jnp.int32)
@@ -66,14 +68,13 @@ def main():
         def body(i, c):
             q, tally = c
             flat = s * task.n_actions + 3 + i % 2
-            return ql._apply_updates_scatter(q, flat, jnp.full((1, batch), 1e-3),
-                                             jnp.ones(batch, bool), 0.5, tally)
-        return jax.lax.fori_loop(0, N, body, (q, ql._empty_tally(q, s)))[0]
+            return updates.apply_updates_scatter(q, flat, jnp.full((1, batch), 1e-3),
+                                                 jnp.ones(batch, bool), 0.5, tally)
+        return jax.lax.fori_loop(0, N, body, (q, updates.empty_tally(q, s)))[0]
 
     # The task is a jit argument, as in ``learn``: closed over, its parameters would be
     # compile-time constants and ``jaxbasin.fusion.apart`` would be inlined (fused as before).
-    whole = jax.jit(lambda task, q, sl: ql._run_steps_local(task, cfg, q, sl, seed, 10**9,
-                                                            N)[:2])
+    whole = jax.jit(lambda task, q, sl: ql._q_chunk(task, cfg, q, sl, seed, 10**9, N)[:2])
     parts = {
         "learn_step (whole)": (lambda: best_ms(whole, task, q, slots)),
         "decision_step (vmapped)": (lambda: best_ms(
@@ -89,7 +90,7 @@ def main():
             + jnp.max(q.at[:, s + 2 * i].get(mode="promise_in_bounds"), -1)), q, s)),
         "scatter update (with tally)": (lambda: best_ms(update_loop, q, s)),
         "restart states": (lambda: best_ms(looped(
-            lambda i, e: ql._start_states(task, cfg, seed, e + i).x),
+            lambda i, e: start_states(task, cfg.horizon, seed, e + i).x),
             jnp.arange(batch, dtype=jnp.int32))),
     }
     print(f"compass walker, B = {batch}, thesis grid; ms per step (best of 25 calls of {N})")

@@ -1,6 +1,6 @@
 """One device vs two: learning episodes/s and cores kept busy, in one run.
 
-    XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/devices.py [N]
+    XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/probes/devices.py [N]
 
 Runs the thesis compass-walker learner for N episodes (default 2·10⁶) on one and on two
 devices (after a warm-up run each) and prints episodes/s and user-CPU / wall time.
@@ -15,7 +15,7 @@ import time
 import jax
 import numpy as np
 
-from jaxbasin.experiments.basins import walker_setup
+from jaxbasin.experiments.compass_walker import walker_setup
 from jaxbasin.learn import learn
 
 

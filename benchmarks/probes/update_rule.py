@@ -1,6 +1,6 @@
 """A/B: the two duplicate-update rules of ``apply_updates`` in the full learning loop.
 
-    .venv/bin/python benchmarks/update_rule.py [--grid 24,24,17,17] [--episodes N]
+    .venv/bin/python benchmarks/probes/update_rule.py [--grid 24,24,17,17] [--episodes N]
 
 Both variants (``QConfig.update_rule`` "scatter" and "sorted") run the compass-walker
 learner on the same episodes, interleaved, in one run; prints episodes/s and their ratio.
@@ -16,7 +16,8 @@ import jax
 import jax.numpy as jnp
 
 import jaxbasin.learn.qlearning as ql
-from jaxbasin.experiments.basins import walker_setup
+from jaxbasin.experiments.compass_walker import walker_setup
+from jaxbasin.learn.config import UPDATE_RULES
 
 
 def main():
@@ -27,15 +28,15 @@ def main():
     args = p.parse_args()
     setup = walker_setup(counts=tuple(int(v) for v in args.grid.split(",")))
     compiled = {}
-    for rule in ql.UPDATE_RULES:
+    for rule in UPDATE_RULES:
         cfg = dataclasses.replace(setup.cfg, update_rule=rule)  # static: its own trace
         q = ql.init_tables(jax.random.PRNGKey(0), cfg, setup.task.grid.n_cells,
                            setup.task.n_actions)
         seed = jnp.uint32(1)
         slots = ql.init_slots(setup.task, cfg, seed, 0, args.episodes)
         steps = 4 * args.episodes // cfg.batch  # enough for every episode to finish
-        exe = ql._run_steps_jit.lower(setup.task, cfg, q, slots, seed, args.episodes,
-                                      steps=steps).compile()
+        exe = ql._q_chunk_jit.lower(setup.task, cfg, q, slots, seed, args.episodes,
+                                    steps=steps).compile()
         compiled[rule] = (exe, cfg, q, slots, seed)
     best = {rule: float("inf") for rule in compiled}
     for _ in range(args.repeats):

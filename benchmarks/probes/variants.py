@@ -1,6 +1,6 @@
 """Compass-walker rollout throughput (no learning) for a few formulations, in one run.
 
-    .venv/bin/python benchmarks/variants.py [--quick]
+    .venv/bin/python benchmarks/probes/variants.py [--quick]
 
 Every variant runs ``horizon`` = 10 decisions of the thesis walker (γ = 0.009, interval
 0.3132 τ, 4 RK4 substeps each, random torques from the 19 thesis levels) for B episodes
