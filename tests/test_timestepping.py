@@ -2,8 +2,6 @@
 analytic solutions: resting contact, Coulomb stick and slip, impacts with e_N = 0 and 1, an
 unsolved contact problem, and the NumPy twin of the benchmark."""
 
-import importlib.util
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -156,6 +154,44 @@ def test_coupled_contacts_converge_or_report_unsolved(x64):
     np.testing.assert_array_equal(traj.q[1:], traj.q[:1].repeat(4, 0))
 
 
+def test_frictionless_system_skips_tangential_rows(x64):
+    """A ``frictionless`` system (no tangent gaps, W_T = 0) leaves the tangential rows out of
+    the contact problem; with W_T given and μ = 0 the tangential impulses are clipped to
+    [-0, 0] and the normal rows see the same sums, so both runs agree to rounding."""
+    system, settings = _rod_on_floor(iterations=50)
+
+    def ends_x(q):
+        c = 0.5 * jnp.cos(q[2])
+        return jnp.stack([q[0] - c, q[0] + c])
+
+    with_rows = ContactSystem(kinematics=system.kinematics, normal_gaps=system.normal_gaps,
+                              tangent_gaps=ends_x, n_dof=3, n_contacts=2,
+                              body_mass=system.body_mass, gravity=system.gravity)
+    assert system.frictionless and not with_rows.frictionless
+    q0, v0 = jnp.array([0.0, 0.02, 0.1]), jnp.array([0.3, -0.5, 0.0])
+    _, skip = run(system, settings, q0, v0, 300)
+    _, full = run(with_rows, settings, q0, v0, 300)
+    assert np.all(np.asarray(skip.closed) == np.asarray(full.closed))
+    assert np.asarray(skip.closed).max() == 3  # both ends hit the floor
+    for name in ("q", "v", "impulse_n"):
+        np.testing.assert_allclose(getattr(skip, name), getattr(full, name), rtol=1e-13,
+                                   atol=1e-15)
+    assert np.all(np.asarray(skip.impulse_t) == 0) and np.all(np.asarray(full.impulse_t) == 0)
+
+
+def test_small_dot_is_matmul(x64):
+    rng = np.random.default_rng(5)
+    a, b, x = rng.normal(size=(3, 4)), rng.normal(size=(4, 2)), rng.normal(size=4)
+    np.testing.assert_allclose(ts.small_dot(jnp.asarray(a), jnp.asarray(b)), a @ b,
+                               rtol=1e-14)
+    np.testing.assert_allclose(ts.small_dot(jnp.asarray(a), jnp.asarray(x)), a @ x,
+                               rtol=1e-14)
+    big = rng.normal(size=(2, ts.UNROLLED_SOLVE_MAX_N + 1))
+    y = rng.normal(size=ts.UNROLLED_SOLVE_MAX_N + 1)
+    np.testing.assert_allclose(ts.small_dot(jnp.asarray(big), jnp.asarray(y)), big @ y,
+                               rtol=1e-14)
+
+
 def test_step_vmaps_and_jits():
     carts = TwoCarts()
     settings = ts.TimeStepSettings(dt=2e-3)
@@ -184,17 +220,10 @@ def test_settings_validation():
         ts.initial_state(TwoCarts(), jnp.array([np.nan, 0.0]), jnp.zeros(2))
 
 
-def _load_benchmark():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "timestepping.py"
-    spec = importlib.util.spec_from_file_location("jaxbasin_benchmarks_timestepping", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_numpy_twin_matches_jax_stepper():
     """The benchmark's hand-vectorized NumPy stepper computes the JAX stepper's states."""
-    bench = _load_benchmark()
+    from jaxbasin.baselines import numpy_timestepping as bench
+
     carts = TwoCarts()
     q0, v0 = bench.initial_batch(256, seed=1)
     settings = ts.TimeStepSettings(dt=1e-3, iterations=bench.ITERATIONS)

@@ -178,6 +178,12 @@ class ContactSystem:
         """``W_N`` (n, nc)."""
         return contact_directions(self.normal_gaps, q)
 
+    @property
+    def frictionless(self) -> bool:
+        """No ``tangent_gaps``, so ``W_T = 0`` (static): the time-stepper then leaves the
+        tangential rows out of its contact problem at trace time."""
+        return self.tangent_gaps is None
+
     def tangent_directions(self, q):
         """``W_T`` (n, nc); zeros for frictionless contacts."""
         if self.tangent_gaps is None:

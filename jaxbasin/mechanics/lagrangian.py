@@ -100,7 +100,11 @@ def bias_forces(kinematics: Kinematics, body_mass: jax.Array, q: jax.Array, dq: 
     """``H(q, q') = M' q' - ½ ∂(q'ᵀ M q')/∂q + ∂P/∂q`` (eq. 2.9), shape ``(n,)``.
 
     On the left-hand side: ``M q'' + H = F_nc`` (thesis sign). ``M' q'`` is the ``jvp`` of
-    ``M`` along ``q'``; the other two terms are gradients at fixed ``q'``.
+    ``q ↦ M(q) q'`` (``q'`` held fixed) along ``q'``; the other two terms are gradients at
+    fixed ``q'``. Differentiating the vector ``M q'`` rather than the matrix ``M`` leaves no
+    matrix-vector product in the result: where ``M`` does not depend on ``q`` the terms are
+    zeros, where a ``jvp`` of ``M`` gave a zero matrix that a batched ``dot`` then
+    multiplied by ``q'`` every step (measured in ``benchmarks/probes/timestepping_profile.py``).
 
     Args:
       kinematics, body_mass: as in ``mass_matrix``.
@@ -109,13 +113,13 @@ def bias_forces(kinematics: Kinematics, body_mass: jax.Array, q: jax.Array, dq: 
       potential: extra potential energy ``P_extra(q) -> ()`` (J), e.g. springs, or None.
     """
 
-    def mass(qq):
-        return mass_matrix(kinematics, body_mass, qq)
+    def momentum(qq):
+        return mass_matrix(kinematics, body_mass, qq) @ dq
 
-    _, mass_dot = jax.jvp(mass, (q,), (dq,))
+    _, mass_dot_dq = jax.jvp(momentum, (q,), (dq,))
 
     def twice_kinetic(qq):
-        return dq @ mass(qq) @ dq
+        return dq @ momentum(qq)
 
     d_kinetic = jax.grad(twice_kinetic)(q)
 
@@ -124,7 +128,7 @@ def bias_forces(kinematics: Kinematics, body_mass: jax.Array, q: jax.Array, dq: 
                                 potential=potential)
 
     d_potential = jax.grad(energy)(q)
-    return mass_dot @ dq - 0.5 * d_kinetic + d_potential
+    return mass_dot_dq - 0.5 * d_kinetic + d_potential
 
 
 def smooth_forces(kinematics: Kinematics, body_mass: jax.Array, q: jax.Array, dq: jax.Array,

@@ -23,7 +23,9 @@ The solver works in contact space: ``ξ = G Λ + c`` with the Delassus matrix
 *fixed* number of projected Gauss–Seidel sweeps over the contacts (normal, then tangential
 impulse of each contact, each a prox update with ``r_i = α / G_ii``), so the step has one
 static shape and jits and vmaps; for one frictionless contact and ``α = 1`` the first
-sweep is already exact. After the sweeps the residual of the prox equations is measured in
+sweep is already exact. A system that declares itself ``frictionless`` (``W_T = 0``, a
+static flag) has ``Λ_T = 0``: its tangential rows are left out at trace time and
+``W = W_N``. After the sweeps the residual of the prox equations is measured in
 velocity units, ``max_i |Λ_i - prox(Λ_i - r_i ξ_i)| / r_i`` (m/s for lengths in m), which
 is zero exactly at a solution. A step whose residual is above ``tolerance`` (or not finite)
 sets the status ``UNSOLVED``: the step is still taken, with the last iterate, but the
@@ -70,10 +72,13 @@ class ComplementaritySystem(Protocol):
     ``n_dof`` = n, ``n_contacts`` = nc (static ints); ``law``: a ``ContactLaw``;
     ``mass_matrix(q) -> (n, n)``; ``forces(q, v, u) -> (n,)`` (``M q'' = forces`` without
     contacts, ``u`` the control); ``gaps(q) -> (nc,)``; ``normal_directions(q)`` and
-    ``tangent_directions(q) -> (n, nc)``."""
+    ``tangent_directions(q) -> (n, nc)``. Optional: ``frictionless`` (static bool, default
+    False), True when ``W_T = 0`` for every ``q``, so that the solver skips the tangential
+    rows."""
 
     n_dof: int
     n_contacts: int
+    frictionless: bool
 
     def mass_matrix(self, q): ...
 
@@ -189,76 +194,115 @@ def spd_solve(a, b):
     return jnp.stack(x)
 
 
+def small_dot(a, b):
+    """``a @ b`` for ``a`` (r, k) and ``b`` (k,) or (k, c).
+
+    For k <= ``UNROLLED_SOLVE_MAX_N`` the product is written out as k broadcast
+    multiply-adds. Under ``vmap`` those fuse with the elementwise code around them; a
+    ``dot`` of a small unbatched matrix (``W``, ``M⁻¹ W`` of the two carts) with a batched
+    vector stays a separate library call per step, 20–40 µs each at a batch of 4096 on 2
+    CPU cores (``benchmarks/probes/timestepping_profile.py``). Larger k uses ``a @ b``.
+    """
+    k = a.shape[1]
+    if k > UNROLLED_SOLVE_MAX_N:
+        return a @ b
+    terms = [a[:, i] * b[i] if b.ndim == 1 else a[:, i, None] * b[i] for i in range(k)]
+    return sum(terms[1:], terms[0])
+
+
 def solve_contact_impulses(delassus, offset, closed, friction, relaxation, iterations: int,
                            impulse_n0, impulse_t0):
     """Projected Gauss–Seidel on the prox equations (eqs. 2.23, 2.30), fixed sweeps.
 
-    Contact space is ordered ``[N_0 .. N_{nc-1}, T_0 .. T_{nc-1}]``: ``ξ = G Λ + c``.
+    Contact space is ordered ``[N_0 .. N_{nc-1}, T_0 .. T_{nc-1}]`` (``m = 2 nc`` rows), or
+    ``[N_0 .. N_{nc-1}]`` alone (``m = nc``) for a frictionless system, whose ``W_T = 0``
+    leaves ``Λ_T = 0``: ``ξ = G Λ + c``. The impulses are carried as ``m`` separate arrays
+    and each row product ``G_i Λ`` is written out as a sum, so under ``vmap`` a sweep is
+    elementwise arithmetic over the batch that XLA fuses into one loop (a vector updated by
+    scatters and row dots made each update its own batched loop plus a BLAS call). The
+    sweeps are a rolled ``fori_loop``, one fused loop per sweep: unrolled, XLA fused the
+    whole chain of sweeps into each consumer of the impulses (the step's outputs), doing
+    it five times over, and a partial unroll was slower still (``benchmarks/RESULTS.md``).
 
     Args:
-      delassus: ``G = Wᵀ M⁻¹ W``, ``(2nc, 2nc)``.
-      offset: ``c``, ``(2nc,)`` (ξ at zero impulse).
+      delassus: ``G = Wᵀ M⁻¹ W``, ``(m, m)``.
+      offset: ``c``, ``(m,)`` (ξ at zero impulse).
       closed: ``(nc,)`` bool; open contacts keep zero impulses.
-      friction: ``μ``, ``(nc,)``.
+      friction: ``μ``, ``(nc,)`` (unused when ``m = nc``).
       relaxation: ``α``; ``r_i = α / G_ii``.
       iterations: number of sweeps (static).
-      impulse_n0, impulse_t0: ``(nc,)`` starting impulses (zeroed where open).
+      impulse_n0, impulse_t0: ``(nc,)`` starting impulses (zeroed where open; ``impulse_t0``
+        unused when ``m = nc``).
 
     Returns:
       ``(Λ_N (nc,), Λ_T (nc,), residual ())``, the residual in velocity units (max over
-      closed contacts of ``|Λ - prox(Λ - r ξ)| / r``).
+      closed contacts of ``|Λ - prox(Λ - r ξ)| / r``); ``Λ_T = 0`` when ``m = nc``.
     """
-    nc = closed.shape[0]
+    nc, m = closed.shape[0], delassus.shape[0]
+    tangential = m == 2 * nc
     diag = jnp.diagonal(delassus)
     tiny = jnp.finfo(delassus.dtype).tiny
     r = relaxation / jnp.maximum(diag, tiny)
-    lam = jnp.concatenate([impulse_n0, impulse_t0])
-    lam = jnp.where(jnp.concatenate([closed, closed]), lam, 0.0)
+    start = jnp.concatenate([impulse_n0, impulse_t0]) if tangential else impulse_n0
+    lam = [jnp.where(closed[i % nc], start[i], 0.0) for i in range(m)]
+
+    def xi(i, lam):
+        return sum(delassus[i, k] * lam[k] for k in range(m)) + offset[i]
 
     def sweep(_, lam):
+        lam = list(lam)
         for i in range(nc):  # Gauss-Seidel: each update sees the ones before it
-            xi_n = delassus[i] @ lam + offset[i]
-            lam_n = jnp.where(closed[i], ct.normal_prox_update(lam[i], xi_n, r[i]), 0.0)
-            lam = lam.at[i].set(lam_n)
-            j = nc + i
-            xi_t = delassus[j] @ lam + offset[j]
-            lam_t = ct.tangent_prox_update(lam[j], xi_t, r[j], lam_n, friction[i])
-            lam = lam.at[j].set(jnp.where(closed[i], lam_t, 0.0))
+            lam[i] = jnp.where(closed[i], ct.normal_prox_update(lam[i], xi(i, lam), r[i]),
+                               0.0)
+            if tangential:
+                j = nc + i
+                lam_t = ct.tangent_prox_update(lam[j], xi(j, lam), r[j], lam[i], friction[i])
+                lam[j] = jnp.where(closed[i], lam_t, 0.0)
         return lam
 
-    lam = jax.lax.fori_loop(0, iterations, sweep, lam, unroll=True)
-    xi = delassus @ lam + offset
-    lam_n, lam_t = lam[:nc], lam[nc:]
-    xi_n, xi_t = xi[:nc], xi[nc:]
-    r_n, r_t = r[:nc], r[nc:]
-    res_n = jnp.abs(lam_n - ct.prox_nonnegative(lam_n - r_n * xi_n)) / r_n
-    res_t = jnp.abs(lam_t - ct.prox_interval(lam_t - r_t * xi_t, friction * lam_n)) / r_t
-    # a null tangential direction (G_TT = 0, frictionless W_T = 0) has nothing to solve
-    res_t = jnp.where(diag[nc:] > 0, res_t, 0.0)
-    residual = jnp.max(jnp.where(closed, jnp.maximum(res_n, res_t), 0.0))
+    lam = jax.lax.fori_loop(0, iterations, sweep, lam)
+    lam_n = jnp.stack(lam[:nc])
+    xi_n = jnp.stack([xi(i, lam) for i in range(nc)])
+    r_n = r[:nc]
+    res = jnp.abs(lam_n - ct.prox_nonnegative(lam_n - r_n * xi_n)) / r_n
+    if tangential:
+        lam_t = jnp.stack(lam[nc:])
+        xi_t = jnp.stack([xi(j, lam) for j in range(nc, m)])
+        r_t = r[nc:]
+        res_t = jnp.abs(lam_t - ct.prox_interval(lam_t - r_t * xi_t, friction * lam_n)) / r_t
+        # a null tangential direction (G_TT = 0, W_T = 0) has nothing to solve
+        res = jnp.maximum(res, jnp.where(diag[nc:] > 0, res_t, 0.0))
+    else:
+        lam_t = jnp.zeros_like(lam_n)
+    residual = jnp.max(jnp.where(closed, res, 0.0))
     return lam_n, lam_t, residual
 
 
 def moreau_step(system: ComplementaritySystem, settings: TimeStepSettings,
                 state: TimeStepState, u=None) -> TimeStepState:
     """One Moreau midpoint step (module docstring); ``u`` is the system's control (held
-    over the step; None for no control). Pure; jit and vmap over ``state`` (and ``u``)."""
+    over the step; None for no control). Pure; jit and vmap over ``state`` (and ``u``).
+
+    ``M⁻¹ W`` is solved apart from ``M⁻¹ h``: where ``M`` and ``W`` do not depend on ``q``
+    (the two carts) they, ``M⁻¹ W`` and the Delassus matrix stay unbatched under ``vmap``,
+    computed once for the whole batch (and hoisted by XLA out of a loop over steps)."""
     dt = jnp.asarray(settings.dt, state.q.dtype)
     q_a, v_a = state.q, state.v
     q_m = q_a + 0.5 * dt * v_a
     nc = system.n_contacts
+    frictionless = getattr(system, "frictionless", False)
 
     mass = system.mass_matrix(q_m)
     force = system.forces(q_m, v_a, u)
-    w = jnp.concatenate([system.normal_directions(q_m), system.tangent_directions(q_m)],
-                        axis=1)
-    rhs = jnp.concatenate([(dt * force)[:, None], w], axis=1)
-    sol = spd_solve(mass, rhs)
-    v_free = v_a + sol[:, 0]
-    minv_w = sol[:, 1:]
-    delassus = w.T @ minv_w
+    w = system.normal_directions(q_m)
+    if not frictionless:
+        w = jnp.concatenate([w, system.tangent_directions(q_m)], axis=1)
+    v_free = v_a + spd_solve(mass, (dt * force)[:, None])[:, 0]
+    minv_w = spd_solve(mass, w)
+    delassus = small_dot(w.T, minv_w)
     e_n, e_t, mu = system.law.per_contact(nc, q_a.dtype)
-    offset = w.T @ v_free + jnp.concatenate([e_n, e_t]) * (w.T @ v_a)
+    restitution = e_n if frictionless else jnp.concatenate([e_n, e_t])
+    offset = small_dot(w.T, v_free) + restitution * small_dot(w.T, v_a)
 
     closed = ct.closed_contacts(system.gaps(q_m) - settings.gap_tolerance)
     if settings.warm_start:
@@ -268,7 +312,8 @@ def moreau_step(system: ComplementaritySystem, settings: TimeStepSettings,
     lam_n, lam_t, residual = solve_contact_impulses(
         delassus, offset, closed, mu, jnp.asarray(settings.relaxation, q_a.dtype),
         settings.iterations, lam_n0, lam_t0)
-    v_e = v_free + minv_w @ jnp.concatenate([lam_n, lam_t])
+    lam = lam_n if frictionless else jnp.concatenate([lam_n, lam_t])
+    v_e = v_free + small_dot(minv_w, lam)
     q_e = q_m + 0.5 * dt * v_e
 
     solved = residual <= settings.tolerance  # False for NaN too

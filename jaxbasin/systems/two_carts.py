@@ -65,6 +65,8 @@ class TwoCarts:
 
     n_dof = 2
     n_contacts = 1
+    #: ``W_T = 0``: the time-stepper leaves out the tangential rows (static).
+    frictionless = True
     state_names = ("x1", "x2")
 
     def __post_init__(self):

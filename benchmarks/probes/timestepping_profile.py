@@ -1,0 +1,105 @@
+"""Where the vmapped Moreau time-stepper spends its time, per XLA thunk (``jax.profiler``).
+
+    .venv/bin/python benchmarks/probes/timestepping_profile.py [--batch 4096] [--steps 300]
+                                                               [--iterations 50] [--hlo FILE]
+
+Compiles the benchmark's JAX side (``jaxbasin.baselines.numpy_timestepping``, as
+``jaxbasin bench two-carts`` runs it: ``--steps`` Moreau steps
+of ``--batch`` two-cart instances in one ``fori_loop``, the system a ``jit`` argument),
+prints the optimized HLO's shape (fusions, ``while`` loops, custom calls, the largest fused
+computations: a long one that appears several times is a producer recomputed by each of its
+consumers) and each thunk's time per step, with how many times it ran per step. As in
+``benchmarks/probes/fusion_profile.py``: the profiler adds overhead and a ``while`` thunk's time
+includes the thunks it runs, so read the times as shares.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import glob
+import gzip
+import json
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a script from a checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+import jax
+import jax.numpy as jnp
+
+from jaxbasin.baselines import numpy_timestepping as bench
+
+SKIP = ("ThunkExecutor", "$", "Pjit", "Slinky")
+
+
+def hlo_summary(text: str, top: int = 5) -> dict:
+    """Counts in optimized HLO text: fusions by kind, while loops, custom calls, and the
+    ``top`` largest fused computations (name, lines)."""
+    sizes, name, lines = [], None, 0
+    for line in text.splitlines():
+        if line.startswith("%fused_computation") or line.startswith("%fused_"):
+            name, lines = line.split()[0], 0
+        lines += 1
+        if line.startswith("}") and name:
+            sizes.append((lines, name))
+            name = None
+    return {"fusion_kinds": dict(collections.Counter(re.findall(r"kind=(k\w+)", text))),
+            "while": text.count(" while("), "custom_call": text.count("custom-call("),
+            "largest_fused": sorted(sizes, reverse=True)[:top]}
+
+
+def thunk_times(run, units: int, calls: int = 3) -> dict:
+    """``{thunk: (ms per unit, runs per unit)}`` over ``calls`` profiled calls of ``run``."""
+    jax.block_until_ready(run())
+    with tempfile.TemporaryDirectory() as trace_dir:
+        jax.profiler.start_trace(trace_dir)
+        for _ in range(calls):
+            jax.block_until_ready(run())
+        jax.profiler.stop_trace()
+        (path,) = glob.glob(f"{trace_dir}/plugins/profile/*/*.trace.json.gz")
+        events = json.load(gzip.open(path))["traceEvents"]
+    total, count = collections.defaultdict(float), collections.Counter()
+    for e in events:
+        if e.get("ph") == "X" and not e["name"].startswith(SKIP):
+            total[e["name"]] += e["dur"] / 1e3 / (calls * units)
+            count[e["name"]] += 1
+    return {k: (v, count[k] / (calls * units)) for k, v in total.items()}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--batch", type=int, default=4096)
+    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--iterations", type=int, default=bench.ITERATIONS)
+    p.add_argument("--top", type=int, default=15, help="how many thunks to print")
+    p.add_argument("--hlo", help="write the optimized HLO to this file")
+    args = p.parse_args(argv)
+    from jaxbasin.systems.two_carts import TwoCarts
+
+    carts = TwoCarts()
+    run, compile_s = bench.jax_runner(carts, args.batch, args.steps, args.iterations)
+    q0, v0 = (jnp.asarray(a) for a in bench.initial_batch(args.batch))
+    text = run.lower(carts, q0, v0).compile().as_text()
+    if args.hlo:
+        Path(args.hlo).write_text(text)
+    print(f"compile {compile_s:.2f} s; HLO: {hlo_summary(text)}")
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        jax.block_until_ready(run(carts, q0, v0))
+        best = min(best, time.perf_counter() - t0)
+    print(f"{best / args.steps * 1e3:.3f} ms per step, "
+          f"{args.batch * args.steps / best:.3g} instance-steps/s (best of 5, no profiler)")
+    rows = thunk_times(lambda: run(carts, q0, v0), args.steps)
+    for name, (ms, n) in sorted(rows.items(), key=lambda kv: -kv[1][0])[:args.top]:
+        print(f"  {ms * 1e3:8.2f} us/step  {n:6.1f}x  {name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
