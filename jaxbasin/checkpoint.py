@@ -1,6 +1,6 @@
 """Checkpoints of ``jaxbasin learn``: written after every chunk, never discarded silently.
 
-A run folder holds ``checkpoint.npz`` (``qlearning.state_to_arrays``: the tables, the slots
+A run folder holds ``checkpoint.npz`` (``LearnState.to_arrays``: the tables, the slots
 in flight and the learning curve so far; about the table's size) and ``checkpoint.json``
 (the settings and seed that made it, episodes done and of the run, learning seconds so far).
 Both are written to a temporary file and renamed, so an interrupt leaves the previous pair.
@@ -46,15 +46,14 @@ def discard(out) -> None:
         (Path(out) / name).unlink(missing_ok=True)
 
 
-def save(out, settings: dict, seed: int, state: dict, done: int, episodes: int,
+def save(out, settings: dict, seed: int, state, done: int, episodes: int,
          seconds_total: float | None) -> None:
-    """Write the checkpoint of a run: ``state`` (``LearnResult.state``) after ``done`` of
-    ``episodes`` episodes and ``seconds_total`` seconds of learning (all runs of it)."""
-    from jaxbasin.learn.qlearning import state_to_arrays
-
+    """Write the checkpoint of a run: ``state`` (a ``jaxbasin.learn.LearnState``) after
+    ``done`` of ``episodes`` episodes and ``seconds_total`` seconds of learning (all runs of
+    it)."""
     out = Path(out)
     tmp = out / "checkpoint.tmp.npz"
-    np.savez(tmp, **state_to_arrays(state))
+    np.savez(tmp, **state.to_arrays())
     tmp.replace(out / NPZ)
     write_json(out / META, {"settings": settings, "seed": seed, "episodes_done": done,
                             "episodes": episodes, "seconds_total": seconds_total})
@@ -115,17 +114,18 @@ def check_meta(out, meta: dict, settings: dict, seed: int) -> None:
                          "start afresh, or another --out")
 
 
-def load_state(out, meta: dict, expected_q: tuple, batch: int) -> dict:
-    """The learner state in ``checkpoint.npz`` (ValueError naming the file if it cannot be
-    read or does not fit the task: tables ``expected_q``, ``batch`` slots)."""
-    from jaxbasin.learn.qlearning import state_from_arrays
+def load_state(out, meta: dict, task, expected_q: tuple, batch: int):
+    """The ``LearnState`` in ``checkpoint.npz`` (ValueError naming the file if it cannot be
+    read or does not fit the task: its state layout, tables ``expected_q``, ``batch``
+    slots)."""
+    from jaxbasin.learn.resume import LearnState
 
     path = Path(out) / NPZ
     hint = "it is left as it is; --force deletes it and starts afresh"
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-        state = state_from_arrays(arrays)
+        state = LearnState.from_arrays(arrays, task)
     except KeyError as err:
         raise ValueError(f"{path} lacks the array {err}: not a jaxbasin checkpoint; "
                          f"{hint}") from None
@@ -133,15 +133,15 @@ def load_state(out, meta: dict, expected_q: tuple, batch: int) -> dict:
         size = path.stat().st_size if path.exists() else 0
         raise ValueError(f"cannot read {path} ({size:,} bytes: {type(err).__name__}: "
                          f"{err}); {hint}") from None
-    if tuple(state["q"].shape) != tuple(expected_q):
-        raise ValueError(f"{path} holds tables of shape {tuple(state['q'].shape)}, the task "
+    if tuple(state.q.shape) != tuple(expected_q):
+        raise ValueError(f"{path} holds tables of shape {tuple(state.q.shape)}, the task "
                          f"needs {tuple(expected_q)}; {hint}")
-    if np.shape(state["slots"].episode) != (batch,):
-        raise ValueError(f"{path} holds {np.size(state['slots'].episode)} slots, the run has "
+    if np.shape(state.slots.episode) != (batch,):
+        raise ValueError(f"{path} holds {np.size(state.slots.episode)} slots, the run has "
                          f"batch {batch}; {hint}")
-    if not np.all(np.isfinite(state["q"])):
+    if not np.all(np.isfinite(state.q)):
         raise ValueError(f"{path} holds non-finite table values; {hint}")
-    done = int(np.asarray(state["slots"].finished))
+    done = int(np.asarray(state.slots.finished))
     if done != meta["episodes_done"] and math.isfinite(done):
         # The .npz is renamed before the .json is written: a crash between leaves the newer
         # tables with the older count, which is harmless (the .npz is the truth).

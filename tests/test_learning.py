@@ -10,28 +10,30 @@ import pytest
 
 from jaxbasin.basins import compare_masks
 from jaxbasin.basins.references import walker_actuated_bound, walker_pd_reference
-from jaxbasin.experiments.basins import cubic_setup, gridworld_setup, run_experiment
+from jaxbasin.experiments.basins import run_experiment
+from jaxbasin.experiments.cubic import cubic_setup
+from jaxbasin.experiments.gridworld import gridworld_setup
 from jaxbasin.learn import (
     BoxSampler,
     ListSampler,
     QConfig,
     SliceSampler,
-    Task,
     graded_grid,
     learn,
     thesis_walker_grid,
     uniform_grid,
 )
-from jaxbasin.learn.qlearning import apply_updates
 from jaxbasin.learn.sequential import sequential_q_learning
+from jaxbasin.learn.updates import apply_updates
 from jaxbasin.systems import FAIL, GOAL, CompassWalker, CubicLinear, Gridworld
+from jaxbasin.tasks import DiscreteTask, HybridTask
 
 
 def gridworld_task():
     world = Gridworld()
     cells = np.array([[r, c] for r in range(5) for c in range(5) if (r, c) != (2, 2)],
                      np.float32)
-    return Task(world, uniform_grid([-0.5, -0.5], [4.5, 4.5], [5, 5]),
+    return DiscreteTask(world, uniform_grid([-0.5, -0.5], [4.5, 4.5], [5, 5]),
                 ListSampler(jnp.asarray(cells)))
 
 
@@ -40,12 +42,12 @@ def test_batch_of_one_equals_sequential_q_learning(which):
     if which == "gridworld":
         task, cfg, n = gridworld_task(), QConfig(batch=1, horizon=12, gamma=0.9), 150
     elif which == "cubic":
-        task = Task(CubicLinear(), uniform_grid([-2, -2], [2, 2], [16, 16]),
+        task = HybridTask(CubicLinear(), uniform_grid([-2, -2], [2, 2], [16, 16]),
                     BoxSampler(jnp.asarray([-2.0, -2.0]), jnp.asarray([2.0, 2.0])))
         cfg, n = QConfig(batch=1, horizon=8, reward_schemes=((GOAL,), (FAIL,))), 60
     else:
         walker = CompassWalker()
-        task = Task(walker, thesis_walker_grid(),
+        task = HybridTask(walker, thesis_walker_grid(),
                     SliceSampler(jnp.asarray([0.1, -0.8]), jnp.asarray([0.4, -0.1]),
                                  walker.slice_to_state))
         cfg, n = QConfig(batch=1, horizon=10, explore=0.5), 25
@@ -78,7 +80,8 @@ def test_colliding_episodes_in_one_batch():
     collide on one entry, which must move by α × the mean TD error (here all equal)."""
     world = Gridworld()
     start = jnp.asarray([[2.0, 1.0]])  # west of the goal: E reaches it
-    task = Task(world, uniform_grid([-0.5, -0.5], [4.5, 4.5], [5, 5]), ListSampler(start))
+    task = DiscreteTask(world, uniform_grid([-0.5, -0.5], [4.5, 4.5], [5, 5]),
+                        ListSampler(start))
     cfg = QConfig(batch=64, horizon=1, explore=0.0, alpha=0.5)
     q = learn(task, cfg, 64, seed=1).q
     q0 = np.asarray(jax.random.uniform(jax.random.split(jax.random.PRNGKey(1))[0],
@@ -123,7 +126,7 @@ def test_cubic_passive_basin_is_x1_positive():
     assert exp.comparison.iou >= 0.98
     # the sink table (reward scheme 2) holds the complementary basin x1 < 0
     sink = np.asarray(exp.result.q[1]).max(-1) > exp.setup.cfg.eps
-    centers = exp.setup.task.grid.centers()
+    centers = exp.setup.task.grid.centres()
     assert compare_masks(sink, centers[:, 0] < 0).iou >= 0.98
 
 
@@ -140,7 +143,7 @@ def test_gridworld_values_follow_distance(tmp_path):
 
 def test_grid_round_trip_and_clipping():
     grid = graded_grid([1.0, 2.0, 0.5], [5, 8, 3])
-    centers = grid.centers()
+    centers = grid.centres()
     assert np.array_equal(np.asarray(grid.cell_index(jnp.asarray(centers, jnp.float32))),
                           np.arange(grid.n_cells))
     e0 = np.asarray(grid.edges[0])

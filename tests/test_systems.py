@@ -7,6 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxbasin.experiments.problem import get as get_problem
+from jaxbasin.learn import ListSampler, uniform_grid
 from jaxbasin.simulate import decision_step, initial_state, integrate_until_stop
 from jaxbasin.systems import (
     FAIL,
@@ -17,9 +19,9 @@ from jaxbasin.systems import (
     CubicLinear,
     Gridworld,
     MultiSurfaceBall,
-    make_system,
 )
 from jaxbasin.systems.cubic import controlled_basin_edge
+from jaxbasin.tasks import DiscreteTask
 
 
 def test_cubic_passive_trajectories_end_at_the_nodes():
@@ -94,7 +96,7 @@ def test_vmap_over_10k_states_equals_the_per_state_loop():
         (lambda: Gridworld(goal=(7, 7)), "goal"),
         (lambda: Gridworld(blocked=((2, 2),)), "goal"),
         (lambda: initial_state(jnp.asarray([float("nan"), 0.0])), "initial state"),
-        (lambda: make_system("pogo-stick"), "known systems: gridworld"),
+        (lambda: get_problem("pogo-stick"), "known systems: gridworld"),
     ],
 )
 def test_bad_input_names_the_parameter(build, name):
@@ -103,8 +105,10 @@ def test_bad_input_names_the_parameter(build, name):
 
 
 def test_gridworld_moves_boundary_and_blocked_cells():
-    grid = Gridworld(blocked=((1, 2),))
-    step = jax.jit(lambda s, a: grid.transition(s, a))
+    world = Gridworld(blocked=((1, 2),))
+    task = DiscreteTask(world, uniform_grid([-0.5, -0.5], [4.5, 4.5], [5, 5]),
+                        ListSampler(jnp.zeros((1, 2))))
+    step = jax.jit(task.step)
     s0 = initial_state(jnp.asarray([0.0, 0.0]))
     assert np.asarray(step(s0, 0).x).tolist() == [0.0, 0.0]  # N into the wall: stays
     assert np.asarray(step(s0, 3).x).tolist() == [0.0, 1.0]  # E

@@ -8,7 +8,9 @@ import pytest
 
 from jaxbasin.basins.basin import compare_masks
 from jaxbasin.basins.verified import verified_basin
-from jaxbasin.experiments.basins import cubic_setup, run_experiment, walker_setup
+from jaxbasin.experiments.basins import run_experiment
+from jaxbasin.experiments.compass_walker import walker_setup
+from jaxbasin.experiments.cubic import cubic_setup
 from jaxbasin.simulate import decision_step, initial_state
 from jaxbasin.systems import GOAL, RUNNING
 

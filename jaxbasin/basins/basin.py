@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -20,11 +21,17 @@ def basin_from_q(q, eps: float, table: int = 0) -> np.ndarray:
     return q.max(axis=-1) > eps
 
 
-def basin_at_points(q, eps: float, grid, states, table: int = 0) -> np.ndarray:
-    """Basin membership of the cells containing ``states`` (P, d) -> (P,) bool. For a
-    plotting slice, pass the slice points mapped to full states."""
-    cells = np.asarray(grid.cell_index(jnp.asarray(states, jnp.float32)))
-    return basin_from_q(q, eps, table)[cells]
+def cells_at(task, points) -> np.ndarray:
+    """The cells (P,) int of the task's states at ``points`` (P, n) (``task.at``, then
+    ``task.cell``; ``jaxbasin.tasks``)."""
+    cell = jax.jit(jax.vmap(lambda p: task.cell(task.at(p))))
+    return np.asarray(cell(jnp.asarray(points, jnp.float32)))
+
+
+def basin_at_points(q, eps: float, task, points, table: int = 0) -> np.ndarray:
+    """Basin membership of the cells containing the states at ``points`` (P, n) -> (P,)
+    bool. For a plotting slice, pass the slice points mapped to full states."""
+    return basin_from_q(q, eps, table)[cells_at(task, points)]
 
 
 @dataclass(frozen=True)

@@ -23,24 +23,27 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.simulate.decision import decision_step
-from jaxbasin.simulate.hybrid import initial_state
 from jaxbasin.systems.base import GOAL, RUNNING
 
 
 def _rollouts(task, q0, x0, first, horizon: int):
-    """Status (P,) after holding ``first`` (P,) for one decision from ``x0`` (P, n), then the
-    greedy actions of table ``q0`` (S, A) for up to ``horizon - 1`` more decisions."""
+    """Status (P,) after taking ``first`` (P,) from the states at ``x0`` (P, n), then the
+    greedy actions of table ``q0`` (S, A) (among the allowed ones) for up to ``horizon - 1``
+    more decisions."""
 
     def one(x, a0):
-        st = decision_step(task.system, initial_state(x), a0, task.settings)
+        st = task.step(task.at(x), a0)
 
         def body(_, st):
-            a = jnp.argmax(q0[task.grid.cell_index(st.x)]).astype(jnp.int32)
-            nxt = decision_step(task.system, st, a, task.settings)
-            return jax.tree.map(lambda n, o: jnp.where(st.status == RUNNING, n, o), nxt, st)
+            values = q0[task.cell(st)]
+            if task.allowed is not None:
+                values = jnp.where(task.allowed(st), values, -jnp.inf)
+            a = jnp.argmax(values).astype(jnp.int32)
+            nxt = task.step(st, a)
+            return jax.tree.map(lambda n, o: jnp.where(task.status(st) == RUNNING, n, o), nxt,
+                                st)
 
-        return jax.lax.fori_loop(0, horizon - 1, body, st).status
+        return task.status(jax.lax.fori_loop(0, horizon - 1, body, st))
 
     return jax.vmap(one)(x0, first)
 
@@ -54,7 +57,9 @@ def verified_basin(task, q, states, horizon: int, table: int = 0, chunk: int = 1
 
     Returns (P,) bool: True where some first action followed by ``table``'s greedy policy
     reaches GOAL within ``horizon`` decisions (module docstring). ``task`` is the learning
-    task (system, grid, integrator settings); rollouts run in chunks of ``chunk``."""
+    task (``jaxbasin.tasks``; ``task.at(point)`` gives the state at a point); rollouts run
+    in chunks of ``chunk``. A first action the task does not allow at the point counts as
+    not reaching the goal."""
     if horizon < 1:
         raise ValueError(f"horizon must be a positive integer, got {horizon}")
     q = np.asarray(q)
@@ -71,4 +76,9 @@ def verified_basin(task, q, states, horizon: int, table: int = 0, chunk: int = 1
         fs = np.concatenate([first[lo:hi], np.zeros(pad, np.int32)])
         out = np.asarray(_rollouts_jit(task, q0, jnp.asarray(xs), jnp.asarray(fs), horizon))
         status[lo:hi] = out[: hi - lo]
-    return (status.reshape(n_points, n_actions) == GOAL).any(axis=1)
+    reached = status.reshape(n_points, n_actions) == GOAL
+    if task.allowed is not None:
+        allowed = np.asarray(jax.jit(jax.vmap(lambda x: task.allowed(task.at(x))))(
+            jnp.asarray(states)))
+        reached &= allowed
+    return reached.any(axis=1)

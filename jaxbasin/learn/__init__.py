@@ -1,10 +1,15 @@
-"""Learning: grids, initial-state samplers, batched Q-learning, the sequential oracle."""
+"""Learning: grids, start samplers, the Q engine (``qlearning``) and its parts (``config``,
+``rng``, ``slots``, ``updates``, ``distributed``, ``resume``), the M engine (``mtable``), the
+sequential oracle. Engines see problems through ``jaxbasin.tasks``."""
 
+from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.grid import Grid, graded_grid, thesis_walker_grid, uniform_grid
-from jaxbasin.learn.qlearning import LearnResult, QConfig, Task, basin_size, learn, learn_step
+from jaxbasin.learn.qlearning import LearnResult, basin_size, learn, learn_step
+from jaxbasin.learn.resume import LearnState
 from jaxbasin.learn.sampling import BoxSampler, ListSampler, SliceSampler
 
 __all__ = [
-    "BoxSampler", "Grid", "LearnResult", "ListSampler", "QConfig", "SliceSampler", "Task",
-    "basin_size", "graded_grid", "learn", "learn_step", "thesis_walker_grid", "uniform_grid",
+    "BoxSampler", "Grid", "LearnResult", "LearnState", "ListSampler", "QConfig",
+    "SliceSampler", "basin_size", "graded_grid", "learn", "learn_step", "thesis_walker_grid",
+    "uniform_grid",
 ]

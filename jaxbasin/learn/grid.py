@@ -70,7 +70,7 @@ class Grid:
             flat = flat * n + m[..., i]
         return flat
 
-    def centers(self) -> np.ndarray:
+    def centres(self) -> np.ndarray:
         """Cell centres, shape (n_cells, d), in flat-index order (NumPy, not traced)."""
         mids = [0.5 * (np.asarray(e)[1:] + np.asarray(e)[:-1]) for e in self.edges]
         mesh = np.meshgrid(*mids, indexing="ij")

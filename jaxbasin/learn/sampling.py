@@ -1,8 +1,9 @@
 """Where episodes start: samplers map uniform random numbers in [0, 1) to initial states.
 
 Each sampler is a pytree with ``n_uniforms`` (how many uniforms it consumes) and
-``sample(u) -> x``. Drawing the uniforms per episode from ``fold_in(key, episode_id)``
-(``jaxbasin.learn.qlearning``) makes every episode's start independent of the batch split.
+``sample(u) -> x``. The engines draw an episode's uniforms from the counter hash of
+``jaxbasin.learn.rng`` (streams 2H + i), so every episode's start is independent of the
+batch split.
 """
 
 from __future__ import annotations

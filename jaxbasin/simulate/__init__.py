@@ -1,4 +1,6 @@
-"""Simulation engine: hybrid RK4 with in-step event location, decisions, time-stepping."""
+"""Simulation: the hybrid RK4 with in-step event location (``hybrid``), fixed-interval
+decisions (``decision``) and Moreau time-stepping for contact systems (``timestepping``,
+imported from its module: ``jaxbasin.simulate.timestepping``)."""
 
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import (

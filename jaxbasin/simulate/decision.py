@@ -1,8 +1,7 @@
-"""One decision of a controlled system: hold action ``a`` for one decision interval.
-
-The learners treat every system alike through ``decision_step``: a continuous system is
-integrated with its own ``interval`` and ``substeps`` (``jaxbasin.simulate.hybrid``); a
-discrete system (the gridworld) supplies ``transition``. Pure; works under jit/vmap.
+"""One decision of a controlled continuous system: hold action ``a`` for one decision
+interval (``system.interval``, ``system.substeps`` RK4 steps; ``jaxbasin.simulate.hybrid``).
+``jaxbasin.tasks.HybridTask`` takes its fixed-interval decisions with it. Pure; works under
+jit/vmap.
 """
 
 from __future__ import annotations
@@ -12,8 +11,5 @@ from jaxbasin.simulate.hybrid import IntegratorSettings, SimState, integrate
 
 def decision_step(system, state: SimState, action, settings: IntegratorSettings | None = None):
     """State after holding action index ``action`` (int32 scalar) for one decision."""
-    transition = getattr(system, "transition", None)
-    if transition is not None:
-        return transition(state, action)
     u = system.actions[action]
     return integrate(system, state, u, system.interval, system.substeps, settings)

@@ -1,10 +1,10 @@
-"""Gridworld navigation (thesis §4.4, Fig. 4.1–4.4; SPEC §2.1).
+"""Gridworld navigation (thesis §4.4, Fig. 4.1–4.4; docs/systems.md).
 
 An agent on a ``rows × cols`` grid moves N, W, S or E; a move into the boundary or into a
 blocked cell leaves it in place; arriving in the goal cell ends the episode with status GOAL
 (the only reward). The state is ``x = (row, col)`` as floats (row 0 is the top/north row), so
 the same learners and grids serve it and the continuous systems. A discrete system supplies
-``transition`` in place of a vector field.
+``move`` in place of a vector field (``jaxbasin.tasks.DiscreteTask``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ from jaxbasin.systems.base import GOAL, RUNNING
 
 #: Moves (d_row, d_col) for the actions N, W, S, E in this order.
 MOVES = ((-1, 0), (0, -1), (1, 0), (0, 1))
-ACTION_NAMES = ("N", "W", "S", "E")
 
 
 @pytree_dataclass
@@ -66,21 +65,14 @@ class Gridworld:
             m = m.at[r, c].set(False)
         return m
 
-    def transition(self, state, action):
-        """One move. ``state`` is a ``SimState``; a finished state is returned unchanged."""
-        moves = jnp.asarray(MOVES, state.x.dtype)
-        target = state.x + moves[action]
+    def move(self, x, action):
+        """One move from ``x = (row, col)``: (x', status), status GOAL on arriving in the
+        goal cell (a decision of ``jaxbasin.tasks.DiscreteTask``)."""
+        moves = jnp.asarray(MOVES, x.dtype)
+        target = x + moves[action]
         r, c = target[0].astype(jnp.int32), target[1].astype(jnp.int32)
         inside = (r >= 0) & (r < self.rows) & (c >= 0) & (c < self.cols)
         free = self.free_mask()[jnp.clip(r, 0, self.rows - 1), jnp.clip(c, 0, self.cols - 1)]
-        x_new = jnp.where(inside & free, target, state.x)
+        x_new = jnp.where(inside & free, target, x)
         at_goal = (x_new[0] == self.goal[0]) & (x_new[1] == self.goal[1])
-        status = jnp.where(at_goal, GOAL, RUNNING).astype(jnp.int32)
-        alive = state.status == RUNNING
-        return type(state)(
-            x=jnp.where(alive, x_new, state.x),
-            mode=state.mode,
-            status=jnp.where(alive, status, state.status),
-            t=state.t + jnp.where(alive, 1.0, 0.0).astype(state.t.dtype),
-            events=state.events,
-        )
+        return x_new, jnp.where(at_goal, GOAL, RUNNING).astype(jnp.int32)
