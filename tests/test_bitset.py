@@ -94,3 +94,22 @@ def test_or_scatter_all_inactive_and_all_same_index():
 def test_memory_formula():
     # 256 goal cells -> 8 words of 4 bytes per (cell, action).
     assert bs.nbytes(768, 5, 256) == 768 * 5 * 8 * 4
+
+
+@pytest.mark.parametrize("n_bits", [5, 32, 70, 256])
+def test_or_scatter_bits_equals_the_loop_under_collisions(n_bits):
+    # Singleton rows (the M engine's goal writes): many writes of the same bit to the same
+    # row, bits already in the table, bits outside 0..n_bits-1 and inactive writes.
+    rng = np.random.default_rng(n_bits)
+    n_rows, batch = 12, 400
+    w = bs.n_words(n_bits)
+    table = bs.np_pack(rng.random((n_rows, n_bits)) < 0.1)
+    idx = rng.choice([0, 3, 11], size=batch)
+    bit = rng.integers(-2, n_bits, batch)
+    bit[::50] = 32 * w + 3  # past the last word: ignored
+    active = rng.random(batch) < 0.8
+    got = np.asarray(jax.jit(bs.or_scatter_bits)(table, idx, bit, active))
+    rows = np.asarray(bs.singleton(jnp.asarray(bit), w * 32))  # empty where out of range
+    want = np_or_scatter(table, idx, rows, active)
+    np.testing.assert_array_equal(got, want)
+    assert (np.bincount(idx * 1000 + np.clip(bit, 0, None))[idx * 1000] > 1).any()

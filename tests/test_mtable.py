@@ -1,7 +1,7 @@
-"""Batched M-table learning against a Python-set oracle and an exact reachability fixed point,
-on a random deterministic graph whose 40 goal cells need two words per set."""
+"""Batched M-table learning (slot scheduler, counter-based random numbers) against a Python-set
+oracle and an exact reachability fixed point, on a random deterministic graph whose 40 goal
+cells need two words per set."""
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -38,6 +38,8 @@ def make_graph(seed=0):
 
 @pytree_dataclass
 class GraphTask:
+    """The graph as a decision task (jaxbasin.tasks.contract): the state is (node, status)."""
+
     nxt: jnp.ndarray
     allow: jnp.ndarray
     goal_of: jnp.ndarray
@@ -48,44 +50,62 @@ class GraphTask:
     n_goal: int = static_field(N_GOAL)
     n_uniforms: int = static_field(1)
 
-    def sample(self, u):
+    def start(self, u):
         k = self.starts.shape[0]
-        return self.starts[jnp.minimum((u[0] * k).astype(jnp.int32), k - 1)]
-
-    def cell(self, x):
-        return x
-
-    def allowed(self, x):
-        return self.allow[x]
+        return (self.starts[jnp.minimum((u[0] * k).astype(jnp.int32), k - 1)],
+                jnp.asarray(RUNNING, jnp.int32))
 
     def step(self, x, a):
-        x2 = self.nxt[x, a]
-        g = self.goal_of[x2]
-        status = jnp.where(g >= 0, GOAL, jnp.where(self.fail[x2], FAIL, RUNNING))
-        return x2, status.astype(jnp.int32), g
+        node, status = x
+        x2 = self.nxt[node, a]
+        new = jnp.where(self.goal_of[x2] >= 0, GOAL, jnp.where(self.fail[x2], FAIL, RUNNING))
+        alive = status == RUNNING
+        return jnp.where(alive, x2, node), jnp.where(alive, new, status).astype(jnp.int32)
+
+    def status(self, x):
+        return x[1]
+
+    def cell(self, x):
+        return x[0]
+
+    def allowed(self, x):
+        return self.allow[x[0]]
+
+    def goal_cell(self, x):
+        return self.goal_of[x[0]]
 
 
 class GraphNumpy:
-    """The same graph in plain NumPy/Python for the oracle."""
+    """The same graph in plain NumPy/Python for the oracle (the same contract)."""
+
+    n_cells, n_actions, n_goal, n_uniforms = N_CELLS, N_ACTIONS, N_GOAL, 1
 
     def __init__(self, nxt, allow, goal_of, fail, starts):
-        self.nxt, self.allow, self.goal_of, self.fail = nxt, allow, goal_of, fail
+        self.nxt, self.allow_, self.goal_of, self.fail = nxt, allow, goal_of, fail
         self.starts = np.asarray(starts)
 
-    def sample(self, u):
+    def start(self, u):
         k = len(self.starts)
-        return int(self.starts[min(int(np.float32(u[0]) * np.float32(k)), k - 1)])
-
-    def cell(self, x):
-        return int(x)
-
-    def allowed(self, x):
-        return self.allow[x]
+        return int(self.starts[min(int(np.float32(u[0]) * np.float32(k)), k - 1)]), RUNNING
 
     def step(self, x, a):
-        x2 = int(self.nxt[x, a])
-        g = int(self.goal_of[x2])
-        return x2, GOAL if g >= 0 else (FAIL if self.fail[x2] else RUNNING), g
+        node, status = x
+        if status != RUNNING:
+            return x
+        x2 = int(self.nxt[node, a])
+        return x2, GOAL if self.goal_of[x2] >= 0 else (FAIL if self.fail[x2] else RUNNING)
+
+    def status(self, x):
+        return x[1]
+
+    def cell(self, x):
+        return x[0]
+
+    def allowed(self, x):
+        return self.allow_[x[0]]
+
+    def goal_cell(self, x):
+        return int(self.goal_of[x[0]])
 
 
 def tasks(starts, seed=0):
@@ -129,26 +149,23 @@ def test_batch_one_equals_sequential_sets():
     _, _, _, _, ordinary = make_graph()
     jt, nt = tasks(ordinary)
     got = learn_mtable(jt, MConfig(horizon=6, batch=1), 300, seed=11).m
-    want = sets_to_words(sequential_mtable(nt, N_CELLS, N_ACTIONS, 6, jax.random.PRNGKey(11),
-                                           300, 1), N_GOAL)
+    want = sets_to_words(sequential_mtable(nt, 6, 11, 300), N_GOAL)
     assert got.shape == (N_CELLS, N_ACTIONS, 2)
     np.testing.assert_array_equal(got, want)
     assert int(np.asarray(bitset.popcount(got)).sum()) > 50  # the test learned something
 
 
-def test_lockstep_batch_with_collisions_equals_literal_rule():
-    # Two start cells, 64 episodes per batch, at most 3 actions: by pigeonhole at least 6
-    # episodes write one (s, a) in the first decision of every batch.
+def test_slot_batch_with_collisions_equals_literal_rule():
+    # Two start cells, 64 slots, at most 3 actions: by pigeonhole at least 6 slots write one
+    # (s, a) in the first step, and restarted slots keep colliding on the start cells.
     _, _, _, _, ordinary = make_graph()
     jt, nt = tasks(ordinary[:2])
     got = learn_mtable(jt, MConfig(horizon=6, batch=64), 256, seed=5).m
-    want = sets_to_words(sequential_mtable(nt, N_CELLS, N_ACTIONS, 6, jax.random.PRNGKey(5),
-                                           256, 1, batch=64), N_GOAL)
+    want = sets_to_words(sequential_mtable(nt, 6, 5, 256, batch=64), N_GOAL)
     np.testing.assert_array_equal(got, want)
-    # ... and the lockstep rule is really different from sequential reading here (else
-    # this test would not exercise the stale-read part of the rule).
-    seq = sets_to_words(sequential_mtable(nt, N_CELLS, N_ACTIONS, 6, jax.random.PRNGKey(5),
-                                          256, 1, batch=1), N_GOAL)
+    # ... and the batch rule is really different from sequential reading here (else this
+    # test would not exercise the stale-read part of the rule).
+    seq = sets_to_words(sequential_mtable(nt, 6, 5, 256, batch=1), N_GOAL)
     assert not np.array_equal(seq, want)
 
 
@@ -177,3 +194,26 @@ def test_config_and_shape_validation():
     with pytest.raises(ValueError, match="shape"):
         learn_mtable(jt, MConfig(batch=8), 8, m=np.zeros((3, 3, 2), np.uint32))
     assert init_mtable(jt).shape == (N_CELLS, N_ACTIONS, 2)
+
+
+def test_contract_is_checked_at_the_boundary():
+    _, _, _, _, ordinary = make_graph()
+    jt, _ = tasks(ordinary)
+
+    class NoGoalCell:  # the Q engine's contract without the M engine's goal_cell
+        n_actions, n_cells, n_uniforms, n_goal, allowed = N_ACTIONS, N_CELLS, 1, N_GOAL, None
+        start, step, status, cell = jt.start, jt.step, jt.status, jt.cell
+
+    with pytest.raises(ValueError, match="goal_cell"):
+        learn_mtable(NoGoalCell(), MConfig(batch=8), 8)
+
+
+def test_every_episode_is_learned_once_and_counted():
+    # The slots run exactly the requested episodes (an ended slot restarts at once, idle
+    # past the total), and the goal count is the oracle's.
+    _, _, _, _, ordinary = make_graph()
+    jt, nt = tasks(ordinary)
+    res = learn_mtable(jt, MConfig(horizon=8, batch=32), 100, seed=3)
+    assert res.episodes == 100 and res.steps >= 100 // 32
+    m = sequential_mtable(nt, 8, 3, 100, batch=32)
+    np.testing.assert_array_equal(res.m, sets_to_words(m, N_GOAL))

@@ -51,6 +51,32 @@ def test_integrator_flight_matches_closed_form(law):
     np.testing.assert_allclose(own, want, rtol=1e-6)
 
 
+@pytest.mark.parametrize("law", ms.LAWS)
+def test_apex_flight_is_the_integrator_flight(law):
+    # apex_flight (the engine's flight: plain RK4 steps under a superset test of the event
+    # detection, the integrator's own segments only where an event may lie) against
+    # integrate_until_stop: the same apexes to float32 rounding (measured: 95 % bit for bit,
+    # at most 8 ulp, 5.6e-7 relative) and the same flights without an apex, from rest and
+    # moving starts, starts so low that bounce and apex share a step, and too few steps.
+    ball = ms.effective_ball(EPS, (3.0, 6.0), law)
+    rng = np.random.default_rng(1)
+    n = 3000
+    h = np.concatenate([rng.uniform(0.0, 10.0, n), np.geomspace(1e-7, 1e-1, 200)])
+    dx = np.concatenate([np.zeros(n // 2), rng.uniform(-15, 15, n - n // 2), np.zeros(200)])
+    x = jnp.asarray(np.stack([h, dx], -1), jnp.float32)
+    s = jnp.asarray(rng.integers(0, 3, h.shape[0]), jnp.int32)
+    for steps in (ms.max_flight_steps(ball, 10.0, 0.05, 15.0), 30, 2):
+        want = np.asarray(ms.flight_batch(ball, x, s, 0.05, steps))
+        got = np.asarray(ms.apex_flight_batch(ball, x, s, 0.05, steps))
+        np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=0)
+        assert 0.9 < np.mean(got == want)
+    assert np.isinf(want).mean() > 0.5  # 2 steps: mostly no apex
+    task = ms.MultiSurfaceSetup(law=law).task(1, 2)
+    from jaxbasin.tasks import check_task
+    check_task(task, m_engine=True)
+
+
 def test_analytic_heights_by_hand():
     v = ms.analytic_switch_intervals(EPS, (3, 6), CYCLE, True, "velocity", 10.0)
     h = ms.analytic_switch_intervals(EPS, (3, 6), CYCLE, True, "height", 10.0)

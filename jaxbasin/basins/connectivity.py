@@ -1,4 +1,4 @@
-"""Connectivity of learned subtasks (thesis §6.1, Def. 6.1, Algorithms 6.1–6.2; SPEC §4).
+"""Connectivity of learned subtasks (thesis §6.1, Def. 6.1, Algorithms 6.1–6.2; docs/mtables.md).
 
 A sequence of subtasks n = 0 .. N-1 is given by, per subtask, its M-table
 ``m[n]`` (n_cells_n, n_actions_n, W_n), its goal region ``goal[n]`` (a bitset over its N_n goal

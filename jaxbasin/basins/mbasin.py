@@ -1,4 +1,4 @@
-"""Basins read from M-tables (thesis §6.1.2, Fig. 6.13; SPEC §4).
+"""Basins read from M-tables (thesis §6.1.2, Fig. 6.13; docs/mtables.md).
 
 For a goal subset R (a packed bitset over the subtask's goal cells),
 
