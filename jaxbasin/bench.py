@@ -5,7 +5,7 @@ per second the JAX engine runs (simulation and table update together: ``jaxbasin
 ``learn`` on the experiment's own setup, fresh tables each run, compile time excluded and
 reported separately, the median of ``repeats`` runs after a warm-up run). Beside it, in the
 same process and on the same problem (dynamics, decision interval, substeps, horizon, grid,
-reward rule), the baselines of ``benchmarks/baselines.py``:
+reward rule), the baselines of ``jaxbasin.baselines``:
 
 - ``numpy_vectorized``: hand-vectorized NumPy over the batch, finished episodes dropped from
   the arrays (``numpy_vectorized_full_horizon``: the same without dropping, i.e. the work
@@ -15,8 +15,8 @@ reward rule), the baselines of ``benchmarks/baselines.py``:
 ``multi-surface-ball`` benchmarks the M-table learner instead (``jaxbasin.learn.mtable``):
 ``learn_mtable`` on subtask M2->3 of ``jaxbasin connect``'s defaults (256 height cells,
 16384 episodes in batches of 4096, hybrid-integrator flights, horizon 1), against
-``numpy_mtable`` of the same file (``numpy_bitset``: NumPy over the batch, packed uint32
-bitsets OR-ed in with ``np.bitwise_or.at``), both from empty tables.
+``numpy_mtable`` of ``jaxbasin.baselines.numpy_m`` (``numpy_bitset``: NumPy over the batch,
+packed uint32 bitsets OR-ed in with ``np.bitwise_or.at``), both from empty tables.
 
 Figures reported per batch:
 
@@ -46,80 +46,48 @@ Example::
 
 from __future__ import annotations
 
-import dataclasses
-import importlib.util
-import inspect
 import os
 import platform
 import resource
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import jax
 import numpy as np
 
+from jaxbasin.baselines import numpy_m, scipy_episodes
+from jaxbasin.experiments import problem as registry
 from jaxbasin.learn.qlearning import learn
-from jaxbasin.systems.compass_walker import THESIS_INTERVAL
 
-#: The M-table system: subtask M2->3 (0-based (1, 2)) of ``jaxbasin connect``'s defaults.
-MTABLE_SYSTEM = "multi-surface-ball"
+#: The M-table subtask benchmarked: M2->3 (0-based (1, 2)) of ``jaxbasin connect``'s defaults.
 MTABLE_SUBTASK = (1, 2)
-BENCH_SYSTEMS = ("compass-walker", "cubic", "gridworld", MTABLE_SYSTEM)
-DEFAULT_BATCHES = {"compass-walker": (65536,), "cubic": (16384,), "gridworld": (1024,),
-                   MTABLE_SYSTEM: (4096,)}
-#: Episodes per timed JAX run (rounded up to whole batches). The walker's 2^21 (about 2 s)
-#: is long enough that filling and draining the 65536 slots (the first and last ~10 steps
-#: of ~120) costs little, as in the 5·10^6-episode thesis run; runs of 2^19 measured
-#: 12-14 % fewer episodes/s (best of 4, interleaved). The M-table subtask: connect's 16384
-#: episodes per subtask (one lockstep decision per episode, no slots to fill or drain).
-DEFAULT_EPISODES = {"compass-walker": 1 << 21, "cubic": 1 << 19, "gridworld": 1 << 17,
-                    MTABLE_SYSTEM: 16384}
-#: Episodes of the per-episode scipy baseline ("a few hundred").
-DEFAULT_SCIPY_EPISODES = {"compass-walker": 200, "cubic": 300}
-
-_BASELINES_NAME = "jaxbasin_benchmarks_baselines"
 
 
-def load_baselines():
-    """The module ``benchmarks/baselines.py`` of a source checkout, or None without one
-    (the baselines are not part of the installed package)."""
-    if _BASELINES_NAME in sys.modules:
-        return sys.modules[_BASELINES_NAME]
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "baselines.py"
-    if not path.exists():
-        return None
-    spec = importlib.util.spec_from_file_location(_BASELINES_NAME, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[_BASELINES_NAME] = module  # dataclasses look their module up here
-    spec.loader.exec_module(module)
-    return module
+def bench_systems() -> list[str]:
+    """The problems with a benchmark plan (``Problem.bench``), in registry order."""
+    return [p.name for p in registry.problems() if p.bench is not None]
 
 
-def bench_setup(name: str, batch: int, *, slope: float = 0.009,
-                interval: float = THESIS_INTERVAL, substeps: int = 4,
-                horizon: int | None = None):
+def bench_plan(name: str):
+    """The ``BenchPlan`` of problem ``name`` (ValueError naming the benchmarked ones)."""
+    problem = registry.get(name)
+    if problem.bench is None:
+        raise ValueError(f"unknown benchmark system {name!r}; known: "
+                         f"{', '.join(bench_systems())}")
+    return problem.bench
+
+
+def bench_setup(name: str, batch: int, horizon: int | None = None, **options):
     """The experiment setup benchmarked for ``name`` at ``batch``: the one ``jaxbasin learn``
-    runs (``jaxbasin.experiments.basins``), with the compass walker's slope, decision
-    interval (τ), substeps and horizon as given (defaults: the thesis settings)."""
-    from jaxbasin.experiments import basins as ex
-
-    if name == "compass-walker":
-        setup = ex.walker_setup(batch=batch, episodes=batch, slope=slope, substeps=substeps,
-                                horizon=10 if horizon is None else horizon)
-        walker = dataclasses.replace(setup.task.system, interval=float(interval))
-        task = dataclasses.replace(setup.task, system=walker)
-        return dataclasses.replace(setup, task=task,
-                                   extras={**setup.extras, "interval": float(interval)})
-    kw = {} if horizon is None else {"horizon": horizon}
-    if name == "cubic":
-        return ex.cubic_setup(passive=False, batch=batch, episodes=batch, **kw)
-    if name == "gridworld":
-        return ex.gridworld_setup(batch=batch, episodes=batch, **kw)
-    if name == MTABLE_SYSTEM:
-        raise ValueError(f"{MTABLE_SYSTEM} is an M-table task: its setup is mtable_setup()")
-    raise ValueError(f"unknown benchmark system {name!r}; known: {', '.join(BENCH_SYSTEMS)}")
+    runs, with the problem's bench options (the compass walker's slope, interval (τ) and
+    substeps) as given; None or absent: the problem's defaults."""
+    plan = bench_plan(name)
+    unknown = sorted(k for k, v in options.items() if v is not None and k not in plan.options)
+    if unknown:
+        raise ValueError(f"{name} takes no bench option {', '.join(unknown)} (it takes: "
+                         f"{', '.join(plan.options) or 'none'})")
+    return plan.setup(batch, horizon, **{k: v for k, v in options.items() if v is not None})
 
 
 def _peak_rss_mib() -> float:
@@ -175,16 +143,16 @@ def _baseline_summary(res: dict) -> dict:
             "decisions_per_episode": res["decisions"] / res["episodes"]}
 
 
-def measure_numpy(setup, episodes: int, repeats: int = 3, compact: bool = True,
+def measure_numpy(numpy, setup, episodes: int, repeats: int = 3, compact: bool = True,
                   seed: int = 0, runs: list | None = None) -> dict | None:
-    """``numpy_vectorized`` on ``setup`` at its batch: median of ``repeats`` runs of
-    ``episodes`` episodes from fresh tables (as the JAX runs), or of the given ``runs``
-    (results of ``numpy_vectorized`` made elsewhere, e.g. between the JAX runs)."""
-    bl = load_baselines()
-    if bl is None or setup.name not in ("compass-walker", "cubic"):
+    """The problem's NumPy baseline ``numpy`` (``BenchPlan.numpy``; None: none) on
+    ``setup`` at its batch: median of ``repeats`` runs of ``episodes`` episodes from fresh
+    tables (as the JAX runs), or of the given ``runs`` (results made elsewhere, e.g. between
+    the JAX runs)."""
+    if numpy is None:
         return None
     if runs is None:
-        runs = [bl.numpy_vectorized(setup, episodes, seed=seed + r, compact=compact)
+        runs = [numpy(setup, episodes, seed=seed + r, compact=compact)
                 for r in range(repeats)]
     best = _median_run(runs)
     out = _baseline_summary(best)
@@ -193,27 +161,27 @@ def measure_numpy(setup, episodes: int, repeats: int = 3, compact: bool = True,
     return out
 
 
-def measure_scipy(setup, episodes: int, seed: int = 0) -> dict | None:
-    """``scipy_per_episode`` on ``setup`` for ``episodes`` episodes (one run)."""
-    bl = load_baselines()
-    if bl is None or setup.name not in ("compass-walker", "cubic"):
+def measure_scipy(scipy, setup, episodes: int, seed: int = 0) -> dict | None:
+    """The problem's per-episode scipy baseline ``scipy`` (``BenchPlan.scipy``; None: none)
+    on ``setup`` for ``episodes`` episodes (one run); None without scipy installed."""
+    if scipy is None or not scipy_episodes.have_scipy():
         return None
-    res = bl.scipy_per_episode(setup, episodes, seed=seed)
+    res = scipy(setup, episodes, seed=seed)
     out = _baseline_summary(res)
     out["options"] = res["options"]
     return out
 
 
 def mtable_setup(batch: int, episodes: int, horizon: int | None = None,
-                 transition: str = "integrator"):
+                 flight: str = "integrator"):
     """The ``MultiSurfaceSetup`` benchmarked for ``multi-surface-ball``: connect's defaults
-    with the given batch, episodes per run, horizon (default 1) and flight ``transition``
+    with the given batch, episodes per run, horizon (default 1) and ``flight``
     ('integrator', the hybrid RK4 of connect; 'closed_form', the exact apex map, which
     leaves the M-table logic alone to be timed)."""
     from jaxbasin.experiments.multi_surface import MultiSurfaceSetup
 
     kw = {} if horizon is None else {"horizon": horizon}
-    return MultiSurfaceSetup(batch=batch, episodes=episodes, transition=transition, **kw)
+    return MultiSurfaceSetup(batch=batch, episodes=episodes, transition=flight, **kw)
 
 
 def measure_jax_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
@@ -244,13 +212,10 @@ def measure_jax_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
 
 def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
                          subtask=MTABLE_SUBTASK) -> dict | None:
-    """``numpy_mtable`` (benchmarks/baselines.py) on the same subtask at the same batch:
-    median of ``repeats`` runs of ``episodes`` from empty tables; None without the file."""
-    bl = load_baselines()
-    if bl is None:
-        return None
+    """``numpy_mtable`` (``jaxbasin.baselines.numpy_m``) on the same subtask at the same
+    batch: median of ``repeats`` runs of ``episodes`` from empty tables."""
     batch = setup.mconfig().batch
-    runs = [bl.numpy_mtable(setup, *subtask, episodes, batch=batch, seed=seed + r)
+    runs = [numpy_m.numpy_mtable(setup, *subtask, episodes, batch=batch, seed=seed + r)
             for r in range(repeats)]
     mid = _median_run(runs)
     return {"episodes_per_s": mid["episodes_per_s"], "episodes": mid["episodes"],
@@ -259,24 +224,20 @@ def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
             "runs_episodes_per_s": [r["episodes_per_s"] for r in runs]}
 
 
-def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
-                 episodes: int | None = None, baselines: bool = True,
-                 horizon: int | None = None, seed: int = 0,
-                 transition: str = "integrator") -> dict:
-    """``bench_system("multi-surface-ball", ...)``: JAX ``learn_mtable`` against the NumPy
-    bitset learner, per batch, in the same process (module docstring). Returns a record
-    with the keys of ``bench_system``'s (``slope``, ``interval``, ``substeps`` None) plus
-    ``subtask``, ``grid``, ``dt``, ``max_steps``, ``transition`` and
-    ``episodes_per_run``."""
+def bench_mtable(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
+                 baselines: bool = True, horizon: int | None = None, seed: int = 0,
+                 flight: str = "integrator", name: str = "multi-surface-ball") -> dict:
+    """The multi-surface ball's benchmark (its ``BenchPlan.runner``): JAX ``learn_mtable``
+    against the NumPy bitset learner, per batch, in the same process (module docstring).
+    Returns a record with the keys of ``bench_system``'s (``slope``, ``interval``,
+    ``substeps`` None) plus ``subtask``, ``grid``, ``dt``, ``max_steps``, ``transition``
+    and ``episodes_per_run``."""
     if devices != 1:
-        raise ValueError(f"{MTABLE_SYSTEM}: the M-table learner runs on one device, got "
+        raise ValueError(f"{name}: the M-table learner runs on one device, got "
                          f"devices={devices}")
-    batches = sorted(int(b) for b in (DEFAULT_BATCHES[MTABLE_SYSTEM] if batches is None
-                                       else batches))
-    episodes = DEFAULT_EPISODES[MTABLE_SYSTEM] if episodes is None else episodes
     per_batch, setup = [], None
     for b in batches:
-        setup = mtable_setup(b, episodes, horizon, transition)
+        setup = mtable_setup(b, episodes, horizon, flight)
         rec = measure_jax_mtable(setup, episodes, repeats, seed)
         if baselines:
             rec["numpy_bitset"] = measure_numpy_mtable(setup, rec["episodes_per_run"],
@@ -288,7 +249,7 @@ def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
     ratios = {f"jax/{k}": best["episodes_per_s"] / v for k, v in base.items() if v}
     task = setup.task(*MTABLE_SUBTASK)
     return {
-        "system": MTABLE_SYSTEM,
+        "system": name,
         "episodes_per_s": best["episodes_per_s"],
         "baselines": base,
         "ratios": ratios,
@@ -308,6 +269,37 @@ def bench_mtable(batches=None, devices: int = 1, repeats: int = 3, *,
     }
 
 
+def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
+                    baselines: bool = True, horizon: int | None = None, seed: int = 0,
+                    sweeps: int = 50, name: str = "two-carts") -> dict:
+    """The two carts' benchmark (their ``BenchPlan.runner``): the vmapped Moreau
+    time-stepper against its hand-vectorized NumPy twin, per batch, in the same run
+    (``jaxbasin.baselines.numpy_timestepping``). ``episodes`` is the Moreau steps per timed
+    run (each of ``batch`` instances), ``sweeps`` the Gauss–Seidel sweeps per step. Figures
+    are instance-steps per second."""
+    from jaxbasin.baselines import numpy_timestepping
+
+    if devices != 1:
+        raise ValueError(f"{name}: the time-stepper benchmark runs on one device, got "
+                         f"devices={devices}")
+    if horizon is not None:
+        raise ValueError(f"{name}: the time-stepper benchmark has no horizon (give "
+                         "--episodes, the steps per run)")
+    if not baselines:
+        raise ValueError(f"{name}: the time-stepper benchmark always runs its NumPy twin")
+    per_batch = [numpy_timestepping.measure(b, episodes, sweeps, repeats) for b in batches]
+    best = max(per_batch, key=lambda r: r["jax_instance_steps_per_s"])
+    return {
+        "system": name,
+        "kind": "timestepping",
+        "instance_steps_per_s": best["jax_instance_steps_per_s"],
+        "baselines": {"numpy_twin": best["numpy_instance_steps_per_s"]},
+        "ratios": {"jax/numpy_twin": best["median_ratio"]},
+        "devices": 1, "batch": best["batch"], "steps": episodes, "sweeps": sweeps,
+        "per_batch": per_batch, "machine": machine(),
+    }
+
+
 def _recorder(run, setup, episodes: int, seed: int, out: list):
     """``r -> out.append(run(setup, episodes, seed=seed + r))``: a baseline run per call."""
     return lambda r: out.append(run(setup, episodes, seed=seed + r))
@@ -319,9 +311,6 @@ def check_devices(devices: int) -> None:
         raise ValueError(f"devices must be a positive integer, got {devices!r}")
     if devices == 1:
         return
-    if "devices" not in inspect.signature(learn).parameters:
-        raise ValueError(f"--devices {devices}: this jaxbasin.learn does not shard episodes "
-                         "over devices; benchmark with --devices 1")
     have = jax.device_count()
     if have < devices:
         raise ValueError(
@@ -333,24 +322,24 @@ def check_devices(devices: int) -> None:
 def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
                  episodes: int | None = None, scipy_episodes: int | None = None,
                  baselines: bool = True, full_horizon_baseline: bool = True,
-                 slope: float = 0.009, interval: float = THESIS_INTERVAL, substeps: int = 4,
-                 horizon: int | None = None, seed: int = 0,
-                 transition: str = "integrator") -> dict:
-    """Benchmark one system: JAX learning throughput per batch, baselines in the same run.
+                 horizon: int | None = None, seed: int = 0, **options) -> dict:
+    """Benchmark one problem: JAX learning throughput per batch, baselines in the same run.
 
     Args:
-      name: 'compass-walker', 'cubic' or 'gridworld' (no baselines for the gridworld), or
-        'multi-surface-ball' (M-table learner, ``bench_mtable``; NumPy baseline only).
-      batches: batch sizes (default ``DEFAULT_BATCHES[name]``), measured in ascending order.
+      name: a problem with a ``BenchPlan`` (``bench_systems()``: the compass walker, cubic
+        and gridworld (no baselines) with Q-learning; the multi-surface ball with M-tables,
+        ``bench_mtable``, NumPy baseline only).
+      batches: batch sizes (default the plan's), measured in ascending order.
       devices: JAX devices each batch is split over (see module docstring).
       repeats: timed runs per batch (median reported), after one warm-up run.
-      episodes: episodes per timed run (default ``DEFAULT_EPISODES[name]``, whole batches).
-      scipy_episodes: episodes of the scipy baseline (default a few hundred).
+      episodes: episodes per timed run (default the plan's, whole batches).
+      scipy_episodes: episodes of the scipy baseline (default the plan's, a few hundred).
       baselines: measure the baselines (NumPy per batch, scipy once).
       full_horizon_baseline: also NumPy without dropping finished episodes.
-      slope, interval, substeps, horizon: compass-walker settings (default: the thesis's:
-        γ = 0.009, 0.3132 τ, 4 RK4 substeps, 10 decisions).
-      transition: multi-surface-ball flights, 'integrator' or 'closed_form' (both sides).
+      horizon: decisions per episode (default the problem's).
+      options: the plan's own options (``BenchPlan.options``): the compass walker's slope,
+        interval (τ) and substeps; the multi-surface ball's flight ('integrator' or
+        'closed_form', both sides).
 
     Returns a dict: ``system``, ``episodes_per_s`` and ``batch`` of the fastest batch,
     ``baselines`` ({'scipy_per_episode', 'numpy_vectorized'} episodes/s, NumPy at that
@@ -358,9 +347,8 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     ``per_batch`` (all figures per batch), ``baseline_details`` and ``machine``.
     """
     check_devices(devices)
-    if name not in BENCH_SYSTEMS:
-        raise ValueError(f"unknown benchmark system {name!r}; known: {', '.join(BENCH_SYSTEMS)}")
-    batches = sorted(int(b) for b in (DEFAULT_BATCHES[name] if batches is None else batches))
+    plan = bench_plan(name)
+    batches = sorted(int(b) for b in (plan.batches if batches is None else batches))
     if not batches or batches[0] < 1:
         raise ValueError(f"batch sizes must be positive integers, got {batches}")
     if not isinstance(repeats, int) or repeats < 1:
@@ -368,45 +356,43 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     for label, v in (("episodes", episodes), ("scipy_episodes", scipy_episodes)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
             raise ValueError(f"{label} must be a positive integer or None, got {v!r}")
-    if name == MTABLE_SYSTEM:
-        return bench_mtable(batches, devices, repeats, episodes=episodes,
-                            baselines=baselines, horizon=horizon, seed=seed,
-                            transition=transition)
-    episodes = DEFAULT_EPISODES[name] if episodes is None else episodes
-    kw = {"slope": slope, "interval": interval, "substeps": substeps, "horizon": horizon}
+    episodes = plan.episodes if episodes is None else episodes
+    if plan.runner is not None:
+        return plan.runner(batches, devices, repeats, episodes=episodes,
+                           baselines=baselines, horizon=horizon, seed=seed,
+                           **{k: v for k, v in options.items() if v is not None})
     per_batch = []
     setup = None
     for b in batches:
-        setup = bench_setup(name, b, **kw)
+        setup = bench_setup(name, b, horizon, **options)
         if b % devices:
             raise ValueError(f"batch {b} must be divisible by devices ({devices})")
-        bl = load_baselines() if baselines and name in ("compass-walker", "cubic") else None
         n_np = max(1, -(-episodes // b)) * b  # the JAX runs' episodes (whole batches)
         np_runs = []  # NumPy run r right after JAX run r: under the same machine load
-        between = None if bl is None else _recorder(bl.numpy_vectorized, setup, n_np, seed,
-                                                    np_runs)
+        between = (_recorder(plan.numpy, setup, n_np, seed, np_runs)
+                   if baselines and plan.numpy is not None else None)
         rec = measure_jax(setup, episodes, repeats, seed, devices, between)
         if baselines:
-            rec["numpy_vectorized"] = measure_numpy(setup, n_np, repeats, True, seed,
-                                                    runs=np_runs or None)
+            rec["numpy_vectorized"] = measure_numpy(plan.numpy, setup, n_np, repeats, True,
+                                                    seed, runs=np_runs or None)
             if np_runs:
                 rec["paired_ratios"] = [j / n["episodes_per_s"] for j, n in
                                         zip(rec["runs_episodes_per_s"], np_runs, strict=True)]
             if full_horizon_baseline:
-                rec["numpy_vectorized_full_horizon"] = measure_numpy(setup, n_np, 1, False,
-                                                                     seed)
+                rec["numpy_vectorized_full_horizon"] = measure_numpy(plan.numpy, setup, n_np,
+                                                                     1, False, seed)
         per_batch.append(rec)
     best = max(per_batch, key=lambda r: r["episodes_per_s"])
     scipy = None
     if baselines:
-        n_scipy = DEFAULT_SCIPY_EPISODES.get(name, 200) if scipy_episodes is None \
-            else scipy_episodes
-        scipy = measure_scipy(setup, n_scipy, seed)
+        n_scipy = plan.scipy_episodes if scipy_episodes is None else scipy_episodes
+        scipy = measure_scipy(plan.scipy, setup, n_scipy, seed)
     np_best = best.get("numpy_vectorized")
     base = {"scipy_per_episode": scipy and scipy["episodes_per_s"],
             "numpy_vectorized": np_best and np_best["episodes_per_s"]}
     ratios = {f"jax/{k}": best["episodes_per_s"] / v for k, v in base.items() if v}
     system = setup.task.system
+    slope = getattr(system, "slope", None)
     return {
         "system": name,
         "episodes_per_s": best["episodes_per_s"],
@@ -414,7 +400,7 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
         "ratios": ratios,
         "devices": devices,
         "batch": best["batch"],
-        "slope": float(system.slope) if name == "compass-walker" else None,
+        "slope": None if slope is None else float(slope),
         "interval": float(getattr(system, "interval", 1.0)),
         "substeps": int(getattr(system, "substeps", 1)),
         "horizon": int(setup.cfg.horizon),

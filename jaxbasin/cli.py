@@ -17,7 +17,6 @@ import json
 import os
 import signal
 import sys
-import time
 
 import numpy as np
 
@@ -39,21 +38,22 @@ from jaxbasin.cli_checks import (
 )
 from jaxbasin.cli_connect import add_connect_parser
 from jaxbasin.cli_simulate import add_simulate_parser
-from jaxbasin.systems import DESCRIPTIONS, SYSTEMS, make_system, system_parameters
-
-LEARNABLE = ("gridworld", "cubic", "compass-walker")
+from jaxbasin.experiments import problem as registry
+from jaxbasin.systems import system_parameters
 
 
 def systems_table() -> list[dict]:
     """One row per system: name, description, default parameters, state layout, actions."""
     rows = []
-    for name, cls in SYSTEMS.items():
-        system = cls()
+    for problem in registry.problems():
+        system = problem.system()
         rows.append({
-            "system": name,
-            "description": DESCRIPTIONS[name],
+            "system": problem.name,
+            "description": problem.description,
+            "learned_by": {"q": "jaxbasin learn", "m": "jaxbasin connect",
+                           "simulate": "-"}[problem.engine],
             "state": list(system.state_names),
-            "actions": int(system.actions.shape[0]),
+            "actions": int(system.actions.shape[0]) if hasattr(system, "actions") else 0,
             "parameters": system_parameters(system),
         })
     return rows
@@ -83,65 +83,28 @@ def cmd_systems(args) -> int:
     return 0
 
 
-def _parse_grid(text: str | None, system: str):
-    if text is None or text == "thesis":
-        if text == "thesis" and system != "compass-walker":
-            raise ValueError("--grid thesis is the compass walker's grid; give counts N1,N2,...")
-        return None
-    try:
-        counts = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise ValueError(
-            f"--grid must be 'thesis' or cell counts like 24,24,17,17, got {text!r}") from None
-    need = {"gridworld": 2, "cubic": 2, "compass-walker": 4}[system]
-    if len(counts) != need or min(counts) < 1:
-        raise ValueError(f"--grid for {system} needs {need} positive counts, got {text!r}")
-    if system == "gridworld" and counts[0] * counts[1] < 2:
-        raise ValueError(f"--grid for the gridworld needs at least 2 cells (the goal and a "
-                         f"cell to start from), got {text!r}")
-    return counts
-
-
-def _default_counts(system: str) -> tuple[int, ...]:
-    from jaxbasin.learn.grid import THESIS_WALKER_COUNTS
-
-    return {"gridworld": (5, 5), "cubic": (40, 40), "compass-walker": THESIS_WALKER_COUNTS}[
-        system]
-
-
 def _check_learn_options(args) -> tuple[int, ...] | None:
-    """Refuse options the system does not use and sizes the engine or the machine cannot
+    """Refuse options the problem does not use and sizes the engine or the machine cannot
     hold, before anything is built; returns the parsed grid (None: the default)."""
-    if args.system not in LEARNABLE:
-        make_setup(args.system)  # the error naming the known systems
-    if args.passive and args.system == "gridworld":
-        raise ValueError("--passive: the gridworld has no passive variant (it is a choice of "
-                         "moves); --passive is for cubic and compass-walker")
-    if args.no_pd and not (args.system == "compass-walker" and not args.passive):
-        raise ValueError("--no-pd: only the actuated compass walker is compared with PD "
-                         f"control; drop it for {args.system}"
-                         f"{' --passive' if args.passive else ''}")
+    problem = registry.get(args.system)
+    if problem.engine != "q":
+        problem.make_setup()  # the error saying how this system is learned
     if args.resume and args.force:
         raise ValueError("--resume continues the checkpoint and --force deletes it: give one")
-    if args.horizon is not None and args.system == "gridworld":
-        import inspect
-
-        from jaxbasin.experiments.basins import gridworld_setup
-        from jaxbasin.learn.qlearning import QConfig
-
-        gamma = inspect.signature(gridworld_setup).parameters["gamma"].default
-        cfg = QConfig()
-        longest = int(np.floor(np.log(cfg.eps / cfg.reward) / np.log(gamma) - 1e-9))
-        if args.horizon > longest:
-            raise ValueError(f"--horizon {args.horizon}: with the gridworld's gamma = {gamma}"
-                             f" a reward more than {longest} decisions away is worth less "
-                             f"than eps = {cfg.eps}; give --horizon 1..{longest}")
-    counts = _parse_grid(args.grid, args.system)
-    shown = args.grid if counts is not None else "(default)"
-    footprint = learn_footprint(args.system, counts or _default_counts(args.system),
-                                args.passive)
-    check_learn_size("--grid", shown, counts or _default_counts(args.system), footprint,
-                     args.batch or 1)
+    if args.no_extras and problem.extras is None:
+        raise ValueError(f"--no-extras (--no-pd): {args.system} has no extra analyses to skip (the "
+                         "actuated compass walker's PD comparison is one)")
+    if args.passive and "passive" not in problem.variants:
+        problem.make_setup(passive=True)  # the error naming the problems with a variant
+    counts = problem.parse_grid(args.grid)
+    if problem.check is not None:
+        problem.check({"grid": counts, "passive": args.passive, "batch": args.batch,
+                       "horizon": args.horizon, "episodes": args.episodes})
+    if problem.footprint is not None:
+        shown = args.grid if counts is not None else "(default)"
+        grid = counts or problem.default_grid
+        footprint = learn_footprint(problem, grid, args.passive)
+        check_learn_size("--grid", shown, grid, footprint, args.batch or 1)
     if args.episodes is not None and args.episodes + (args.batch or 1) > INT32_MAX:
         raise ValueError(f"--episodes {args.episodes}: the engine numbers episodes in int32; "
                          f"--episodes plus --batch must stay below 2^31")
@@ -150,37 +113,9 @@ def _check_learn_options(args) -> tuple[int, ...] | None:
 
 def make_setup(system: str, *, grid=None, passive=False, batch=None, horizon=None,
                episodes=None):
-    """The experiment ``jaxbasin learn`` runs for these options (see experiments.basins)."""
-    from jaxbasin.experiments import basins as ex
-
-    if system not in LEARNABLE:
-        known = ", ".join(LEARNABLE)
-        if system in SYSTEMS:
-            raise ValueError(f"{system!r} is learned with M-tables (jaxbasin connect); "
-                             f"jaxbasin learn knows: {known}")
-        raise ValueError(f"unknown system {system!r}; known systems: {known}")
-    kw = {}
-    if batch is not None:
-        kw["batch"] = batch
-    if horizon is not None:
-        kw["horizon"] = horizon
-    if episodes is not None:
-        kw["episodes"] = episodes
-    if system == "gridworld":
-        if passive:
-            raise ValueError("--passive: the gridworld has no passive variant")
-        if grid is not None:
-            kw["rows"], kw["cols"] = grid
-        return ex.gridworld_setup(**kw)
-    if system == "cubic":
-        if grid is not None:
-            kw["counts"] = grid
-        return ex.cubic_setup(passive=passive, **kw)
-    if grid is not None:
-        kw["counts"] = grid
-    if passive and batch is None:
-        kw["batch"] = 256  # 10^4 episodes need enough rounds for values to travel back
-    return ex.walker_setup(passive=passive, **kw)
+    """The experiment ``jaxbasin learn`` runs for these options (``Problem.make_setup``)."""
+    return registry.get(system, "q").make_setup(grid=grid, passive=passive, batch=batch,
+                                                horizon=horizon, episodes=episodes)
 
 
 class StopAtChunk:
@@ -292,10 +227,8 @@ def _timing_line(summary: dict) -> str:
 
 
 def cmd_learn(args) -> int:
-    from jaxbasin.basins.basin import compare_masks
-    from jaxbasin.experiments.basins import finish_experiment, pd_basins
-    from jaxbasin.learn.qlearning import extend_state, learn
-    from jaxbasin.plots import plot_pd_basins, save_experiment_figures
+    from jaxbasin.experiments.basins import run_experiment
+    from jaxbasin.experiments.outputs import write_outputs
 
     counts = _check_learn_options(args)  # before anything is built or allocated
     lead = True
@@ -343,10 +276,10 @@ def cmd_learn(args) -> int:
     state, seconds_before, done_before = None, 0.0, 0
     if meta is not None:
         checkpoint.check_meta(out, meta, settings, args.seed)
-        expected = (setup.cfg.n_tables, setup.task.grid.n_cells, setup.task.n_actions)
-        state = checkpoint.load_state(out, meta, expected, setup.cfg.batch)
+        expected = (setup.cfg.n_tables, setup.task.n_cells, setup.task.n_actions)
+        state = checkpoint.load_state(out, meta, setup.task, expected, setup.cfg.batch)
         try:
-            state = extend_state(state, setup.task, setup.cfg, args.seed, episodes)
+            state = state.extended(setup.task, setup.cfg, args.seed, episodes)
         except ValueError as err:
             raise ValueError(f"--resume --episodes {episodes}: {err}") from None
         seconds_before = meta.get("seconds_total")  # None: written by an older jaxbasin
@@ -363,35 +296,18 @@ def cmd_learn(args) -> int:
             checkpoint.save(out, settings, args.seed, st, done, episodes, total)
 
         progress.checkpoint = save if lead else None
-        result = learn(setup.task, setup.cfg, episodes, seed=args.seed, state=state,
-                       on_chunk=progress, devices=args.devices)
+        exp = run_experiment(setup, episodes, seed=args.seed, state=state,
+                             on_chunk=progress, devices=args.devices)
+    result = exp.result
     if not lead:
         return 0
     if result.interrupted:
         print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
               "keeps them: rerun with --resume to continue", file=sys.stderr)
         return 130
-    timings = _timings(result, seconds_before, meta is not None)
-    exp = finish_experiment(setup, result)
-    summary = {**exp.summary(), **timings}
-    np.savez_compressed(out / "q.npz", q=result.q, curve=result.curve)
-    names = list(setup.axes)
-    np.savez_compressed(out / "basin.npz", **{names[0]: setup.axes[names[0]],
-                                              names[1]: setup.axes[names[1]]},
-                        mask=exp.mask, verified=exp.verified, value=exp.value,
-                        reference=setup.reference)
-    figures = save_experiment_figures(exp, out)
-    if args.system == "compass-walker" and not args.passive and not args.no_pd:
-        t0 = time.perf_counter()
-        pd = pd_basins(setup.task.system)
-        fig = plot_pd_basins(pd, learned=exp.mask)
-        fig.savefig(out / "pd_basins.png", dpi=110)
-        figures.append(str(out / "pd_basins.png"))
-        summary["pd_basins"] = {
-            str(k): {**compare_masks(v, setup.reference).as_dict()}
-            for k, v in pd["basins"].items()}
-        summary["pd_seconds"] = time.perf_counter() - t0
-    summary["figures"] = figures
+    summary = {**write_outputs(exp, registry.get(args.system), out,
+                               extras=not args.no_extras),
+               **_timings(result, seconds_before, meta is not None)}
     write_json(out / "summary.json", summary)  # strict JSON: NaN and inf become null
     if args.json:
         print(dumps(summary))
@@ -406,27 +322,28 @@ def cmd_learn(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from jaxbasin.experiments.sweep import plot_sweep, sweep, sweep_plan
+    from jaxbasin.experiments.sweep import sweep, sweep_curves, sweep_plan, sweep_problem
+    from jaxbasin.plots import plot_sweep
 
-    if args.system not in ("cubic", "compass-walker"):
-        raise ValueError(f"sweep knows cubic and compass-walker, got {args.system!r}")
+    problem = sweep_problem(args.system)
     if args.grids is None:
-        args.grids = "12,24,48,96" if args.system == "cubic" else "12,24,36,48"
-    try:
-        grids = [int(v) for v in args.grids.split(",")]
-    except ValueError:
-        raise ValueError(f"--grids must be cell counts like 12,24,48, got {args.grids!r}") \
-            from None
+        grids = list(problem.sweep.grids)
+    else:
+        try:
+            grids = [int(v) for v in args.grids.split(",")]
+        except ValueError:
+            raise ValueError(f"--grids must be cell counts like 12,24,48, got {args.grids!r}") \
+                from None
     if min(grids) < 2:
         raise ValueError(f"--grids must be cell counts >= 2, got {args.grids!r}")
-    per_cell = args.episodes_per_cell
-    if per_cell is None:
-        per_cell = 200 if args.system == "cubic" else 1000
+    per_cell = args.episodes_per_cell or problem.sweep.episodes_per_cell
+    shown = args.grids or ",".join(map(str, grids))
     for n in sorted(set(grids), reverse=True):
         counts, episodes, _ = sweep_plan(args.system, n, per_cell)
-        footprint = learn_footprint(args.system, counts, passive=False)
-        check_learn_size("--grids", f"{args.grids} (grid {','.join(map(str, counts))})",
-                         counts, footprint, 65536, what="grid")
+        if problem.footprint is not None:
+            footprint = learn_footprint(problem, counts, passive=False)
+            check_learn_size("--grids", f"{shown} (grid {','.join(map(str, counts))})",
+                             counts, footprint, 65536, what="grid")
         if episodes >= INT32_MAX - 65536:
             raise ValueError(f"--episodes-per-cell {per_cell}: grid {n} would run "
                              f"{episodes:,} episodes, more than the engine's int32 episode "
@@ -443,7 +360,7 @@ def cmd_sweep(args) -> int:
     table = {"system": args.system, "episodes_per_cell": per_cell,
              "seed": args.seed, "rows": [r.as_dict() for r in rows]}
     write_json(out / "sweep.json", table)
-    fig = plot_sweep(rows, args.system)
+    fig = plot_sweep(sweep_curves(rows), args.system)
     fig.savefig(out / "sweep.png", dpi=110)
     if args.json:
         print(dumps(table))
@@ -477,13 +394,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Basins of attraction and balance of hybrid systems by batched tabular RL.",
     )
     parser.add_argument("--version", action="version", version=f"jaxbasin {__version__}")
+    parser.add_argument("--problems", metavar="FILE[,FILE]",
+                        help="problem files to load (each registers systems: see 'Adding a "
+                             f"system' in the README; also ${registry.ENV_VAR})")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("systems", help="list the systems with their parameters and defaults")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func=cmd_systems)
 
     p = sub.add_parser("learn", help="learn a basin by batched Q-learning and check it")
-    p.add_argument("system", help=f"one of {', '.join(LEARNABLE)}")
+    p.add_argument("system", help="a problem learned by Q-learning (jaxbasin systems lists "
+                                  "them)")
     p.add_argument("--episodes", type=positive_int,
                    help="episodes (default: the thesis's numbers; with --resume alone the "
                         "checkpoint's, a larger number extends the run)")
@@ -504,7 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="delete a checkpoint in --out and start afresh (without --resume or "
                         "--force a run into a folder holding one stops)")
-    p.add_argument("--no-pd", action="store_true", help="skip the PD comparison (Fig. 5.8)")
+    p.add_argument("--no-extras", "--no-pd", dest="no_extras", action="store_true",
+                   help="skip the problem's extra analyses (the compass walker's PD "
+                        "comparison, Fig. 5.8)")
     p.add_argument("--devices", type=positive_int, default=None,
                    help="split the slots across D devices (CPU: one per core; default 1, or "
                         "every device of every process with --num-processes)")
@@ -517,13 +440,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("sweep", help="learn on several grids: does the basin converge?")
-    p.add_argument("system", help="cubic or compass-walker")
+    p.add_argument("system", help="a problem with a sweep plan (cubic, compass-walker, ...)")
     p.add_argument("--grids", default=None,
-                   help="cells on the first axis per run (default 12,24,48,96; the compass "
-                        "walker's default stops at 48: 96 needs a 3.3 GB table, 13 GB of "
-                        "memory and about 12 minutes on 2 cores)")
+                   help="cells on the first axis per run (default: the problem's, cubic "
+                        "12,24,48,96; the compass walker's stops at 48: 96 needs a 3.3 GB "
+                        "table, 13 GB of memory and about 12 minutes on 2 cores)")
     p.add_argument("--episodes-per-cell", type=positive_int, default=None,
-                   help="episodes per cell of the start region (default 200 cubic, 1000 walker)")
+                   help="episodes per cell of the start region (default: the problem's, "
+                        "200 cubic, 1000 walker)")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="integer in [0, 2^63), the same for every grid (default 0)")
     p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM)")
@@ -561,6 +485,8 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as stop:  # argparse: --help, --version, or its error line
             return stop.code if isinstance(stop.code, int) else 2
+        if args.problems:
+            registry.load_problem_files(args.problems)
         devices = getattr(args, "devices", 1) or 1
         if devices > 1 and getattr(args, "num_processes", 1) == 1:
             cores = os.cpu_count() or 1
@@ -596,4 +522,4 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-__all__ = ["main", "make_system", "systems_table"]
+__all__ = ["main", "make_setup", "systems_table"]

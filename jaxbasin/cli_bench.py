@@ -11,7 +11,6 @@ the baselines are {"numpy_bitset"} and slope, interval and substeps are null.
 
 from __future__ import annotations
 
-from jaxbasin.bench import BENCH_SYSTEMS, MTABLE_SYSTEM
 from jaxbasin.cli_checks import (
     dumps,
     finite_float,
@@ -30,10 +29,11 @@ def add_bench_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "bench", help="measure learning episodes/s against NumPy and scipy baselines")
     p.add_argument("systems", nargs="*", metavar="SYSTEM",
-                   help=f"one or more of {', '.join(BENCH_SYSTEMS)} (default compass-walker)")
+                   help="one or more problems with a benchmark plan (compass-walker, cubic, "
+                        "gridworld, multi-surface-ball, ...; default compass-walker)")
     p.add_argument("--batch", type=positive_int, nargs="+", metavar="B",
-                   help="batch size(s) (default: 65536 for the compass walker, 4096 for "
-                        "multi-surface-ball)")
+                   help="batch size(s) (default: the problem's; 65536 for the compass "
+                        "walker, 4096 for multi-surface-ball)")
     p.add_argument("--devices", type=positive_int, default=1,
                    help="JAX devices to split each batch over (on a CPU one per core; "
                         "XLA_FLAGS=--xla_force_host_platform_device_count=D is set for you)")
@@ -56,36 +56,47 @@ def add_bench_parser(subparsers) -> None:
                    help="multi-surface-ball flights, on both sides: the hybrid integrator "
                         "(default, as connect) or the exact apex map, closed-form (times the "
                         "M-table logic alone; closed_form is accepted too)")
+    p.add_argument("--sweeps", type=positive_int, default=None,
+                   help="two-carts: Gauss-Seidel sweeps per Moreau step (default 50); "
+                        "--episodes is then the steps per run (default 1000)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=cmd_bench)
 
 
-#: Options that only some systems use (refused when no system named uses them).
-_ONLY_FOR = {"slope": ("compass-walker",), "interval": ("compass-walker",),
-             "substeps": ("compass-walker",), "flight": (MTABLE_SYSTEM,),
-             "scipy_episodes": ("compass-walker", "cubic")}
+#: The bench options a problem declares in ``BenchPlan.options``.
+PLAN_OPTIONS = ("slope", "interval", "substeps", "flight", "sweeps")
+
+
+def _users(option: str) -> list[str]:
+    """The benchmarked problems that use ``option`` (a plan option, or scipy_episodes)."""
+    from jaxbasin.bench import bench_plan, bench_systems
+
+    if option == "scipy_episodes":
+        return [n for n in bench_systems() if bench_plan(n).scipy is not None]
+    return [n for n in bench_systems() if option in bench_plan(n).options]
 
 
 def check_bench_args(args) -> list[str]:
     """The systems to benchmark, after refusing options none of them uses and sizes this
     machine cannot hold (ValueError naming the option)."""
+    from jaxbasin.bench import bench_plan
     from jaxbasin.cli_checks import INT32_MAX, SLOT_BYTES, check_bytes
 
     systems = args.systems or ["compass-walker"]
     for name in systems:
-        if name not in BENCH_SYSTEMS:
-            raise ValueError(f"unknown benchmark system {name!r}; known: "
-                             f"{', '.join(BENCH_SYSTEMS)}")
-    for option, users in _ONLY_FOR.items():
+        bench_plan(name)  # the error naming the benchmarked problems
+    for option in (*PLAN_OPTIONS, "scipy_episodes"):
+        users = _users(option)
         if getattr(args, option) is not None and not set(users) & set(systems):
             raise ValueError(f"--{option.replace('_', '-')}: only {' and '.join(users)} "
                              f"use it, not {', '.join(systems)}")
     if args.scipy_episodes is not None and args.no_baselines:
         raise ValueError("--scipy-episodes sets a baseline that --no-baselines skips: give "
                          "one of them")
-    if args.devices > 1 and MTABLE_SYSTEM in systems:
-        raise ValueError(f"--devices {args.devices}: {MTABLE_SYSTEM}'s M-table learner runs "
-                         "on one device")
+    for name in systems:
+        if args.devices > 1 and bench_plan(name).runner is not None:
+            raise ValueError(f"--devices {args.devices}: {name}'s M-table learner runs on "
+                             "one device")
     for b in args.batch or ():
         if args.episodes is not None and args.episodes + b > INT32_MAX or b > INT32_MAX // 2:
             raise ValueError(f"--batch {b}: the engine numbers episodes in int32; batch and "
@@ -105,16 +116,18 @@ def cmd_bench(args) -> int:
 
     systems = check_bench_args(args)
     check_devices(args.devices)  # refuse before any measurement
-    kw = {k: getattr(args, k) for k in ("slope", "interval", "substeps")
-          if getattr(args, k) is not None}
-    flight = (args.flight or "integrator").replace("-", "_")
+    from jaxbasin.bench import bench_plan
+
     records = []
     for name in systems:
+        options = {k: getattr(args, k) for k in PLAN_OPTIONS
+                   if getattr(args, k) is not None and k in bench_plan(name).options}
+        if "flight" in options:
+            options["flight"] = options["flight"].replace("-", "_")
         rec = bench_system(name, batches=args.batch, devices=args.devices,
                            repeats=args.repeats, episodes=args.episodes,
                            scipy_episodes=args.scipy_episodes,
-                           baselines=not args.no_baselines, horizon=args.horizon,
-                           transition=flight, **kw)
+                           baselines=not args.no_baselines, horizon=args.horizon, **options)
         records.append(rec)
         if not args.json:
             _print_record(rec)
@@ -128,8 +141,11 @@ def _fmt(v, digits=0) -> str:
 
 
 def _print_record(rec: dict) -> None:
-    if rec["system"] == MTABLE_SYSTEM:
+    if "subtask" in rec:  # an M-table benchmark (bench_mtable)
         _print_mtable_record(rec)
+        return
+    if rec.get("kind") == "timestepping":
+        _print_timestepping_record(rec)
         return
     print(f"{rec['system']}: horizon {rec['horizon']}, {rec['substeps']} substeps of "
           f"{rec['interval'] / rec['substeps']:.4g}, {rec['devices']} device(s), "
@@ -159,3 +175,15 @@ def _print_mtable_record(rec: dict) -> None:
               f"{r['compile_seconds']:>9.1f} {_fmt(npb):>12} {r['peak_rss_delta_mib']:>13.0f}")
     print("  ratios: " + (", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items())
                           or "-"))
+
+
+def _print_timestepping_record(rec: dict) -> None:
+    print(f"{rec['system']}: Moreau time-stepper, {rec['steps']} steps of 1 ms, "
+          f"{rec['sweeps']} sweeps per step, {rec['machine']['cpus']} CPUs "
+          "(instance-steps/s)")
+    print(f"  {'batch':>8} {'JAX /s':>12} {'NumPy /s':>12} {'compile s':>9} {'ratio':>7}")
+    for r in rec["per_batch"]:
+        print(f"  {r['batch']:>8} {r['jax_instance_steps_per_s']:>12.3g} "
+              f"{r['numpy_instance_steps_per_s']:>12.3g} {r['jax_compile_s']:>9.1f} "
+              f"{r['median_ratio']:>7.2f}")
+    print("  ratios: " + ", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items()))

@@ -15,11 +15,11 @@ import os
 import sys
 from pathlib import Path
 
-#: Seeds are integers in [0, 2^63) (``jaxbasin.learn.qlearning.seed_key`` uses all 63 bits).
+#: Seeds are integers in [0, 2^63) (``jaxbasin.learn.rng.seed_key`` uses all 63 bits).
 SEED_LIMIT = 1 << 63
 #: The engine indexes tables by int32 flat indices s·A + a and numbers episodes in int32.
 INT32_MAX = (1 << 31) - 1
-#: Decisions per episode: stream indices 2·horizon + i are uint32 (qlearning.stream_uniform).
+#: Decisions per episode: stream indices 2·horizon + i are uint32 (``jaxbasin.learn.rng``).
 HORIZON_LIMIT = 1 << 30
 #: Learning keeps about this many table-sized float32 arrays alive at once: the tables, the
 #: next chunk's tables (not donated, so an interrupt keeps the last chunk's), the scatter
@@ -148,25 +148,12 @@ def fitting_counts(counts, factor: float) -> tuple[int, ...]:
     return tuple(max(1, int(c * scale)) for c in counts)
 
 
-def learn_footprint(system: str, counts, passive: bool) -> dict:
-    """Sizes of ``jaxbasin learn SYSTEM`` on a grid with ``counts`` cells per axis, computed
-    without building anything: tables (n_tables, cells, actions) and the read-out points
-    (the slice the basin is read on and the reference computed there). Kept equal to
-    ``jaxbasin.experiments.basins``'s setups by tests/test_cli_errors.py."""
-    from jaxbasin.experiments.basins import SLICE_POINTS
-
-    if system == "gridworld":
-        n_tables, n_actions = 1, 4
-        points = math.prod(counts)
-        point_bytes = 2 * 4 + 2 * 8 + 16  # states, the reachability BFS, mask/value/cells
-    elif system == "cubic":
-        n_tables, n_actions = 2, 1 if passive else 5
-        points = (2 * max(counts)) ** 2  # a raster of twice the finest count per axis
-        point_bytes = 2 * 8 * 3 + 16  # float64 mesh and its copies, mask/value/cells
-    else:
-        n_tables, n_actions = 1, 1 if passive else 19
-        points = SLICE_POINTS ** 2
-        point_bytes = 4 * 8 * 4 + 16
+def learn_footprint(problem, counts, passive: bool) -> dict:
+    """Sizes of ``jaxbasin learn`` of ``problem`` on a grid with ``counts`` cells per axis,
+    computed without building anything (``Problem.footprint``): tables (n_tables, cells,
+    actions) and the read-out points (the slice the basin is read on and the reference
+    computed there). Kept equal to the problems' setups by tests/test_cli_errors.py."""
+    n_tables, n_actions, points, point_bytes = problem.footprint(counts, passive)
     cells = math.prod(counts)
     return {"n_tables": n_tables, "cells": cells, "actions": n_actions,
             "entries": cells * n_actions, "table_bytes": 4 * n_tables * cells * n_actions,

@@ -1,5 +1,5 @@
 """``jaxbasin connect``: can a sequence of multi-surface-ball subtasks be executed?
-(thesis §6.1–6.2, Algorithms 6.1/6.2; SPEC §2.5, §4)
+(thesis §6.1–6.2, Algorithms 6.1/6.2; docs/multi_surface_ball.md, docs/mtables.md)
 
     jaxbasin connect --sequence 2,3,1,2 --cyclic [--restitution 0.8,1,1.25] [--levels 3,6]
                      [--restitution-law velocity|height] [--horizon 1] [--grid 256]
@@ -10,22 +10,18 @@ The verdict is "possible", "impossible" or "undecided" (with the reason: the ans
 on apex heights above the window [0, --h-max]); see ``multi_surface.connect``.
 
 The M-tables of the subtasks are learned by simulation (batched episodes, hybrid
-integrator) and cached per parameter set under ``--out`` (one folder per set, named by a hash
-of the parameters, with ``params.json`` and one ``M{i}-{j}.npz`` per subtask), so that
-checking another sequence with the same parameters needs no new simulation. Wire it into the
-main parser with ``add_connect_parser(subparsers)``.
+integrator) and cached per parameter set under ``--out``
+(``jaxbasin.experiments.connect``), so that checking another sequence with the same
+parameters needs no new simulation. Wire it into the main parser with
+``add_connect_parser(subparsers)``.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import sys
-from pathlib import Path
-
-import numpy as np
 
 from jaxbasin.cli_bench import FLIGHTS
 from jaxbasin.cli_checks import flight_name, horizon_int, positive_int, seed_int
@@ -127,19 +123,6 @@ def setup_from_args(args):
     )
 
 
-def cache_params(setup) -> dict:
-    """What names a cache folder: the setup's parameters and the jaxbasin version (tables
-    learned by other code are not reused)."""
-    from jaxbasin import __version__
-
-    return {**setup.as_dict(), "jaxbasin": __version__}
-
-
-def cache_dir(out, setup) -> Path:
-    params = json.dumps(cache_params(setup), sort_keys=True)
-    return Path(out) / hashlib.sha1(params.encode()).hexdigest()[:12]
-
-
 def check_connect_args(args) -> None:
     """Refuse degenerate or oversized settings before anything is learned; warn about
     coarse ones (ValueError naming the option)."""
@@ -166,114 +149,18 @@ def check_connect_args(args) -> None:
         raise ValueError(f"--episodes {args.episodes}: give fewer than 2^30 episodes")
 
 
-def load_or_learn(setup, pairs, out, log=None) -> tuple[dict, dict]:
-    """Tables for ``pairs`` (0-based) from the cache, learning (and storing) missing ones.
-    Returns (tables, info per pair: source and timings)."""
-    from jaxbasin.cli_checks import dumps, prepare_out, read_json
-    from jaxbasin.experiments.multi_surface import learn_subtask
-    from jaxbasin.learn import bitset
-
-    prepare_out(out)
-    folder = cache_dir(out, setup)
-    folder.mkdir(parents=True, exist_ok=True)
-    params = cache_params(setup)
-    meta = folder / "params.json"
-    if meta.exists() and read_json(meta, "connect cache file") != json.loads(dumps(params)):
-        raise ValueError(f"cache {folder} holds other parameters ({meta}); remove it or use "
-                         "another --out")
-    if not meta.exists():
-        meta.write_text(dumps(params))
-    tables, info = {}, {}
-    for i, j in dict.fromkeys(pairs):
-        path = folder / f"M{i + 1}-{j + 1}.npz"
-        if path.exists():
-            task = setup.task(i, j)
-            expected = (task.n_cells, task.n_actions, bitset.n_words(task.n_goal))
-            tables[(i, j)] = _read_table(path, expected)
-            info[(i, j)] = {"source": "cache"}
-            continue
-        if log:
-            log(f"learning M{i + 1}->{j + 1}: {setup.episodes:,} episodes ...")
-        res = learn_subtask(setup, i, j)
-        tmp = folder / f"M{i + 1}-{j + 1}.tmp.npz"
-        np.savez_compressed(tmp, m=res.m, episodes=res.episodes)
-        tmp.replace(path)
-        tables[(i, j)] = res.m
-        info[(i, j)] = {"source": "learned", "seconds": res.seconds,
-                        "compile_seconds": res.compile_seconds, "goal_hits": res.goal_hits}
-    return tables, info
-
-
-def _read_table(path: Path, expected: tuple) -> np.ndarray:
-    """A cached M-table (ValueError naming the file if it cannot be read or has the wrong
-    shape; the file is left as it is)."""
-    hint = "it is left as it is: delete it to learn the table again"
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            m = z["m"]
-    except Exception as err:  # truncated, empty or corrupted: zipfile, zlib, EOF, KeyError
-        raise ValueError(f"cannot read the connect cache file {path} "
-                         f"({type(err).__name__}: {err}); {hint}") from None
-    if m.shape != tuple(expected) or m.dtype != np.uint32:
-        raise ValueError(f"the connect cache file {path} holds a {m.dtype} table of shape "
-                         f"{m.shape}, the subtask needs uint32 {tuple(expected)}; {hint}")
-    return m
-
-
-def save_connect_figures(setup, connected: dict, out_dir) -> list[str]:
-    """Fig. 6.12/6.13 (learned switch basins, disconnected and connected, with the analytic
-    boundaries) and Fig. 6.5 (bouncing ball B and G for ε < 1, = 1, > 1) as PNG files."""
-    import matplotlib.pyplot as plt
-
-    from jaxbasin.experiments.multi_surface import bouncing_ball_basins, switch_basins_xdx
-    from jaxbasin.plots.multi_surface import plot_bouncing_ball, plot_switch_basins
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, fig in (("switch_basins.png", plot_switch_basins(switch_basins_xdx(setup,
-                                                                                connected))),
-                      ("bouncing_ball.png", plot_bouncing_ball(bouncing_ball_basins()))):
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        paths.append(str(out / name))
-    return paths
-
-
 def run_connect(args, log=None) -> dict:
-    """Everything ``cmd_connect`` prints, as a dict (see ``--json``)."""
-    from jaxbasin.experiments.multi_surface import connect, mtable_bytes, parse_sequence
-    from jaxbasin.learn import bitset
+    """``jaxbasin connect``'s options checked and turned into a setup, then
+    ``jaxbasin.experiments.connect.run_connect``."""
+    from jaxbasin.experiments.connect import run_connect as run
 
     for name in ("horizon", "grid", "episodes"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} must be a positive integer, got {getattr(args, name)}")
     check_connect_args(args)
-    pairs = parse_sequence(_sequence(args.sequence), args.cyclic)
-    setup = setup_from_args(args)
-    tables, info = load_or_learn(setup, pairs, args.out, log)
-    res = connect(setup, pairs, tables, args.cyclic)
-    m_bytes = int(next(iter(tables.values())).nbytes)
-    figures = [] if args.no_figures else save_connect_figures(setup, res, args.out)
-    return {
-        "figures": figures,
-        "possible": bool(res["possible"]) if res["possible"] is not None else None,
-        "verdict": res["verdict"],
-        "reason": res["reason"],
-        "method": res["method"],
-        "passes": int(res["passes"]),
-        "subtasks": res["subtasks"],
-        "simple_connectivity": res["simple"],
-        "sequence": _sequence(args.sequence),
-        "cyclic": bool(args.cyclic),
-        "settings": setup.as_dict(),
-        "cache_dir": str(cache_dir(args.out, setup)),
-        "learned": {f"M{i + 1}->{j + 1}": v for (i, j), v in info.items()},
-        "mtable_bytes": m_bytes,
-        "mtable_bytes_256": mtable_bytes(256, setup.horizon),
-        # The thesis's layout, M(x, x', u) on a 256 x 256 grid with 256 goal cells:
-        "mtable_bytes_xdx_256": bitset.nbytes(256 * 256, 5, 256),
-    }
+    sequence = _sequence(args.sequence)
+    return run(setup_from_args(args), sequence, args.cyclic, args.out,
+               figures=not args.no_figures, log=log)
 
 
 def cmd_connect(args) -> int:

@@ -51,8 +51,3 @@ def pytree_dataclass(cls: type[T]) -> type[T]:
 
     jax.tree_util.register_pytree_with_keys(cls, flatten_with_keys, unflatten, flatten)
     return cls
-
-
-def replace(obj: T, **changes: Any) -> T:
-    """``dataclasses.replace`` (re-runs validation)."""
-    return dataclasses.replace(obj, **changes)

@@ -3,13 +3,15 @@ import json
 import pytest
 
 from jaxbasin.cli import main
-from jaxbasin.systems import SYSTEMS
+from jaxbasin.experiments.problem import names
 
 
 def test_systems_lists_every_system_with_defaults(capsys):
     assert main(["systems", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert [r["system"] for r in rows] == list(SYSTEMS)
+    assert [r["system"] for r in rows] == names()
+    assert {"gridworld", "cubic", "compass-walker", "bouncing-ball",
+            "multi-surface-ball"} <= set(names())
     walker = next(r for r in rows if r["system"] == "compass-walker")
     assert walker["parameters"]["slope"] == 0.009
     assert walker["actions"] == 19

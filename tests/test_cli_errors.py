@@ -250,9 +250,9 @@ def test_extend_state_continues_a_run_to_more_episodes():
     """While every slot still holds an episode (an interrupted run), the total only decides
     future restarts: continuing with a larger total is exactly the uninterrupted longer
     run. A finished run is extended by fresh slots; with one slot nothing drains early, so
-    that too is exactly the longer run (see ``extend_state``)."""
-    from jaxbasin.experiments.basins import gridworld_setup
-    from jaxbasin.learn.qlearning import extend_state, learn
+    that too is exactly the longer run (see ``LearnState.extended``)."""
+    from jaxbasin.experiments.gridworld import gridworld_setup
+    from jaxbasin.learn.qlearning import learn
 
     setup = gridworld_setup(batch=1)
     kw = {"seed": 4, "steps_per_chunk": 64}
@@ -263,21 +263,22 @@ def test_extend_state_continues_a_run_to_more_episodes():
     direct = learn(setup.task, setup.cfg, 200, **kw).q
     part = learn(setup.task, setup.cfg, 150, on_chunk=stop_after_first, **kw)
     assert part.interrupted and 0 < part.episodes < 150
-    state = extend_state(part.state, setup.task, setup.cfg, 4, 200)
+    state = part.state.extended(setup.task, setup.cfg, 4, 200)
     assert np.array_equal(learn(setup.task, setup.cfg, 200, state=state, **kw).q, direct)
     finished = learn(setup.task, setup.cfg, 150, **kw)
     assert finished.episodes == 150
-    state = extend_state(finished.state, setup.task, setup.cfg, 4, 200)
+    state = finished.state.extended(setup.task, setup.cfg, 4, 200)
     assert np.array_equal(learn(setup.task, setup.cfg, 200, state=state, **kw).q, direct)
     with pytest.raises(ValueError, match="cannot be shortened"):
-        extend_state(finished.state, setup.task, setup.cfg, 4, 100)
+        finished.state.extended(setup.task, setup.cfg, 4, 100)
 
 
 def test_connect_cache_corruption_names_the_file(tmp_path):
     """A damaged cached M-table or params.json is refused naming the file, left intact."""
     from jaxbasin.cli import build_parser
     from jaxbasin.cli_checks import dumps
-    from jaxbasin.cli_connect import cache_dir, cache_params, setup_from_args
+    from jaxbasin.cli_connect import setup_from_args
+    from jaxbasin.experiments.connect import cache_dir, cache_params
 
     argv = ["connect", "--sequence", "2,3", "--grid", "16", "--episodes", "64",
             "--transition", "closed_form", "--no-figures", "--out"]
@@ -303,7 +304,7 @@ def test_connect_cache_corruption_names_the_file(tmp_path):
 
 def test_cache_key_includes_the_version(monkeypatch):
     import jaxbasin
-    from jaxbasin.cli_connect import cache_dir
+    from jaxbasin.experiments.connect import cache_dir
     from jaxbasin.experiments.multi_surface import MultiSurfaceSetup
 
     setup = MultiSurfaceSetup()
@@ -315,7 +316,7 @@ def test_cache_key_includes_the_version(monkeypatch):
 def test_seeds_do_not_alias_and_small_seeds_keep_their_keys():
     import jax
 
-    from jaxbasin.learn.qlearning import run_keys
+    from jaxbasin.learn.rng import run_keys
 
     for seed in (0, 5, 2**32 - 1):  # below 2^32: the key of PRNGKey(seed), as before
         old = jax.random.split(jax.random.PRNGKey(seed))
@@ -331,20 +332,21 @@ def test_learn_footprint_matches_the_setups():
     """The sizes the CLI checks before building anything are the setups' sizes."""
     from jaxbasin.cli import make_setup
     from jaxbasin.cli_checks import learn_footprint
-    from jaxbasin.experiments.basins import SLICE_POINTS
+    from jaxbasin.experiments.compass_walker import SLICE_POINTS
+    from jaxbasin.experiments.problem import get
     from jaxbasin.learn.grid import thesis_walker_grid
     from jaxbasin.systems import CompassWalker
 
     for system, counts, passive in (("gridworld", (4, 6), False), ("cubic", (6, 8), True),
                                     ("cubic", (6, 8), False)):
-        f = learn_footprint(system, counts, passive)
+        f = learn_footprint(get(system), counts, passive)
         s = make_setup(system, grid=counts, passive=passive, episodes=10)
         assert (f["n_tables"], f["cells"], f["actions"]) == (
             s.cfg.n_tables, s.task.grid.n_cells, s.task.n_actions), system
         assert f["readout_points"] == len(s.slice_states) == s.reference.size, system
     # The walker's setup simulates its references; its parts are checked instead.
     for passive, walker in ((False, CompassWalker()), (True, CompassWalker(torques=(0.0,)))):
-        f = learn_footprint("compass-walker", (4, 4, 3, 3), passive)
+        f = learn_footprint(get("compass-walker"), (4, 4, 3, 3), passive)
         assert (f["n_tables"], f["cells"], f["actions"]) == (
             1, thesis_walker_grid((4, 4, 3, 3)).n_cells, walker.actions.shape[0])
         assert f["readout_points"] == SLICE_POINTS ** 2

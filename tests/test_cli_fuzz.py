@@ -87,21 +87,22 @@ def cli(monkeypatch, tmp_path, capsys):
     """``run(argv) -> (status, stderr)`` with the compute entry points stubbed."""
     import jaxbasin.bench
     import jaxbasin.cli as cli_mod
-    import jaxbasin.cli_connect
+    import jaxbasin.experiments.connect
     import jaxbasin.experiments.sweep
     from jaxbasin.cli import main
+    from jaxbasin.experiments.problem import names
 
     real_setup = cli_mod.make_setup
 
     def make_setup(system, **kw):
-        if system not in cli_mod.LEARNABLE:
+        if system not in names("q"):
             return real_setup(system, **kw)  # the unknown-system error
         raise Reached
 
     monkeypatch.setattr(cli_mod, "make_setup", make_setup)
     monkeypatch.setattr(jaxbasin.experiments.sweep, "sweep", _stop)
     monkeypatch.setattr(jaxbasin.bench, "bench_system", _stop)
-    monkeypatch.setattr(jaxbasin.cli_connect, "load_or_learn", _stop)
+    monkeypatch.setattr(jaxbasin.experiments.connect, "load_or_learn", _stop)
     monkeypatch.chdir(tmp_path)  # default output folders land here
     import os
 

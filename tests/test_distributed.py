@@ -14,7 +14,7 @@ WORKER = textwrap.dedent("""
     from jaxbasin.learn.distributed import init_distributed
     init_distributed(f"127.0.0.1:{port}", 2, pid)
     import jax
-    from jaxbasin.experiments.basins import cubic_setup
+    from jaxbasin.experiments.cubic import cubic_setup
     from jaxbasin.learn import learn
     s = cubic_setup(passive=False, batch=512)
     r = learn(s.task, s.cfg, 8192, seed=11, devices=len(jax.devices()))
@@ -31,7 +31,7 @@ def free_port() -> int:
 
 
 def test_two_processes_equal_one_process(tmp_path):
-    from jaxbasin.experiments.basins import cubic_setup
+    from jaxbasin.experiments.cubic import cubic_setup
     from jaxbasin.learn import learn
 
     port, out = str(free_port()), str(tmp_path / "q.npy")

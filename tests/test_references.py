@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 from jaxbasin.basins.references import cubic_reference
-from jaxbasin.experiments.basins import cubic_setup
+from jaxbasin.experiments.cubic import cubic_setup
 from jaxbasin.systems import CubicLinear
 from jaxbasin.systems.cubic import controlled_basin, controlled_basin_edge, max_push_time
 

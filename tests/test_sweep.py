@@ -2,7 +2,8 @@ import json
 
 import pytest
 
-from jaxbasin.experiments.sweep import sweep, walker_counts
+from jaxbasin.experiments.compass_walker import sweep_counts as walker_counts
+from jaxbasin.experiments.sweep import sweep
 
 
 def test_cubic_sweep_converges_towards_the_analytic_basin():
@@ -23,7 +24,7 @@ def test_walker_counts_follow_the_thesis_proportions():
 def test_sweep_rejects_bad_input():
     with pytest.raises(ValueError, match="grids"):
         sweep("cubic", grids=(1,))
-    with pytest.raises(ValueError, match="sweep supports"):
+    with pytest.raises(ValueError, match="sweep knows"):
         sweep("gridworld")
 
 

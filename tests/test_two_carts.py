@@ -167,3 +167,53 @@ def test_plots_take_data(exact60):
 def test_x64_state_is_restored():
     tc.simulate_two_carts(1e-3, 0.01, dtype="float64")
     assert jnp.zeros(1).dtype == jnp.float32 and not jax.config.jax_enable_x64
+
+
+def test_learning_on_the_time_stepped_carts_through_the_q_engine():
+    """Issue 14: the unchanged Q engine learns on a time-stepped system through the
+    decision-task seam. At batch 1 it equals the sequential oracle bit for bit; a touch of
+    the wall ends an episode as FAIL; and learning pushes cart 1 into the band: the mean
+    return of the last episodes is far above that of the first."""
+    from jaxbasin.experiments.two_carts import carts_task
+    from jaxbasin.learn import QConfig, learn
+    from jaxbasin.learn.sequential import sequential_q_learning
+    from jaxbasin.systems.base import FAIL
+    from jaxbasin.tasks import check_task
+
+    task = carts_task()
+    check_task(task)
+    cfg = QConfig(batch=1, horizon=12, gamma=0.95)
+    assert np.array_equal(learn(task, cfg, 40, seed=3).q,
+                          sequential_q_learning(task, cfg, 40, seed=3))
+    step = jax.jit(task.step)
+    st = step(task.at(jnp.asarray([0.05, 0.05, -0.5, -0.5])), 1)  # no force, onto the wall
+    assert int(st.status) == FAIL and float(st.impulse_n[0]) > 0
+    curve = learn(task, QConfig(batch=256, horizon=12, gamma=0.95), 20_000, seed=0).curve
+    assert curve[:2].mean() < 0.4 and curve[-20:-1].mean() > 0.8
+
+
+def test_m_tables_on_the_time_stepped_carts_through_the_m_engine():
+    """The unchanged M engine on the same time-stepped task: at batch 1 its table equals the
+    plain-Python oracle's sets (the task's functions called one state at a time), and it
+    records goal cells."""
+    from jaxbasin.experiments.two_carts import carts_task
+    from jaxbasin.learn import bitset
+    from jaxbasin.learn.mtable import MConfig, learn_mtable, sequential_mtable, sets_to_words
+
+    task = carts_task()
+    cell, goal_cell = jax.jit(task.cell), jax.jit(task.goal_cell)
+
+    class OneAtATime:  # the oracle's view: Python ints, one state per call
+        n_cells, n_actions, n_uniforms = task.n_cells, task.n_actions, task.n_uniforms
+        allowed = None
+        start = staticmethod(jax.jit(task.start))
+        step = staticmethod(jax.jit(task.step))
+        status = staticmethod(lambda st: int(st.status))
+
+    OneAtATime.cell = staticmethod(lambda st: int(cell(st)))
+    OneAtATime.goal_cell = staticmethod(lambda st: int(goal_cell(st)))
+
+    got = learn_mtable(task, MConfig(horizon=12, batch=1), 40, seed=2).m
+    want = sets_to_words(sequential_mtable(OneAtATime(), 12, 2, 40), task.n_goal)
+    np.testing.assert_array_equal(got, want)
+    assert int(np.asarray(bitset.popcount(got)).sum()) > 0

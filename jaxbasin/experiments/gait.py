@@ -4,7 +4,7 @@ The step map P takes a post-heel-strike state on the double-stance slice, (θ, �
 next one (Garcia et al. 1998). A period-one gait is a fixed point of P, found by Newton's
 method with the Jacobian from ``jax.jacfwd`` through the hybrid integrator; its stability is
 given by the eigenvalues of that Jacobian (Garcia's -0.1912 ± 0.5563i came from finite
-differences; the exact values at γ = 0.009 are -0.19010 ± 0.55760i, SPEC §2.3).
+differences; the exact values at γ = 0.009 are -0.19010 ± 0.55760i, docs/systems.md).
 """
 
 from __future__ import annotations

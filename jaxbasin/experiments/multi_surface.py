@@ -1,14 +1,20 @@
 """The multi-surface bouncing ball as M-table learning tasks (thesis §6.2, Fig. 6.5–6.13;
-SPEC §2.4–2.5), and the data of its figures.
+docs/multi_surface_ball.md), and the data of its figures.
 
 States. A subtask's state is taken at an apex, *just after* the decision there (the
 "switch instant"): apex height h on a grid of ``n_cells`` uniform cells on [0, h_max],
 the surface S beneath the ball (0-based), and the number k of apexes already waited in
-this subtask (k < horizon): cell index ``(k · n_surfaces + S) · n_cells + cell(h)``.
+this subtask (k < horizon): cell index ``(k · n_surfaces + S) · n_cells + cell(h)``. The
+task follows the decision-task contract (``jaxbasin.tasks.contract``) with the M engine's
+``n_goal`` and ``goal_cell``; its state (``SwitchState``) also carries the next apex height
+(the flight is simulated when the state is entered, since the allowed shifts depend on it)
+and the status.
 
 Transitions. From (h, S, k) the ball falls, bounces on S and rises to the next apex h'
-(simulated by the hybrid integrator, ``integrate_until_stop`` until the apex event halts it;
-the closed form ``next_apex_height`` only checks it in the tests). There the action, a
+(simulated by the hybrid integrator's event-located RK4: ``apex_flight``, which takes the
+integrator's event steps only where an event may lie and agrees with
+``integrate_until_stop`` to float32 rounding, ``flight``; the closed form
+``next_apex_height`` only checks it in the tests). There the action, a
 shift u in -2..2, is applied if ``allowed_shifts(h', S)`` permits it (L1/L2 rule):
 
 - S + u = target: the goal is reached; its **goal cell** is cell(h') on the target surface
@@ -22,10 +28,11 @@ verdict of ``connect`` is on the unbounded height axis: "possible", "impossible"
 ``docs/multi_surface_ball.md``, "Verdicts beyond the window").
 ``horizon = 1`` (default) is the thesis's figures: switch at the next apex.
 
-Goal-cell map (SPEC §4): the post-switch state at height cell c on surface j is the entry
-state (k = 0, S = j, cell c) of the next subtask, on the same height grid.
+Goal-cell map (docs/mtables.md, "Connecting subtasks"): the post-switch state at height
+cell c on surface j is the entry state (k = 0, S = j, cell c) of the next subtask, on the
+same height grid.
 
-Restitution law. ``"velocity"`` (SPEC, the dynamics as written): x'+ = -ε x'-, so one
+Restitution law. ``"velocity"`` (thesis §6.2.2, the dynamics as written): x'+ = -ε x'-, so one
 bounce scales the apex height by ε². ``"height"``: the apex height scales by ε, i.e. the
 post-impact speed is sqrt(ε) times the impact speed; the integrator then runs the ball with
 restitutions sqrt(ε). The thesis's printed minimum switch heights of the connected cycle
@@ -45,12 +52,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.basins.connectivity import ConnectivityResult, Subtask, check, check_one_round
+from jaxbasin.experiments.problem import BenchPlan, Problem, register
+from jaxbasin.fusion import apart
 from jaxbasin.learn import bitset
 from jaxbasin.learn.grid import cell_centres, uniform_grid
 from jaxbasin.learn.mtable import MConfig, MResult, learn_mtable
 from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
-from jaxbasin.systems.base import FAIL, GOAL, HALT, RUNNING, check_range
+from jaxbasin.simulate.hybrid import IntegratorSettings, initial_state, integrate_until_stop
+from jaxbasin.systems.base import FAIL, GOAL, HALT, RUNNING, ZENO, check_range
 from jaxbasin.systems.bouncing_ball import BouncingBall, MultiSurfaceBall
 
 LAWS = ("velocity", "height")
@@ -76,7 +85,9 @@ def effective_ball(restitutions, levels, law: str, gravity: float = 9.81) -> Mul
 
 def flight(ball: MultiSurfaceBall, x, surface, dt, max_steps: int):
     """Next apex height from state ``x = (x, x')`` over ``surface`` (0-based), by the hybrid
-    integrator; +inf if no apex was reached within ``max_steps`` steps of ``dt``."""
+    integrator (``integrate_until_stop``); +inf if no apex was reached within ``max_steps``
+    steps of ``dt``. The reference of ``apex_flight``, which computes the same by the same
+    method, faster."""
     st = integrate_until_stop(ball, initial_state(jnp.asarray(x), mode=surface), 0.0, dt,
                               max_steps)
     return jnp.where(st.status == HALT, st.x[0], jnp.inf)
@@ -89,6 +100,192 @@ def flight_batch(ball: MultiSurfaceBall, x, surface, dt, max_steps):
     return jax.vmap(lambda p, s: flight(ball, p, s, dt, max_steps))(x, surface)
 
 
+# ---- the flight by the event-located RK4, events taken out of the step loop ---------------
+#
+# ``integrate_until_stop`` runs, in every step, the full event search of
+# ``hybrid.hybrid_step`` (a while loop over segments, the Hermite bracket and Newton root of
+# both guards, the location, the reset); under ``vmap`` every ball pays it at every step,
+# although a ball meets two events per flight (the bounce and the apex). ``apex_flight``
+# computes the same trajectory with the same method, in rounds: plain RK4 steps with a cheap
+# test that is a *superset* of the integrator's event detection (``_may_cross``), until every
+# ball's next step may hold an event; then that step by the integrator's own segments
+# (``_event_segment``: the bracket, root, location and reset of ``hybrid._segment`` on the
+# ballistic field), for every ball at once. A step the test lets through has no event for
+# the integrator either, so it is the integrator's plain step; a step it flags (falsely, at
+# worst) is taken by the integrator's own segments. The flight therefore agrees with
+# ``flight`` to float32 rounding (XLA rounds the two programs' arithmetic slightly
+# differently: 95 % bit for bit, at most 8 ulp, tests/test_multi_surface.py), at two event
+# segments per flight instead of the full event search in every step. A bounce leaves the
+# rest of its step to the next segment (plain or event), without counting a new step.
+
+
+def _ballistic_rk4(x, v, h, ng):
+    """``hybrid.rk4_step`` on x'' = -g (``ng`` = -g) with k1 = (v, -g), component by
+    component, in its operation order."""
+    half = 0.5 * h
+    k2 = v + half * ng
+    k3 = v + half * ng
+    k4 = v + h * ng
+    sixth = h / 6.0
+    return x + sixth * (v + 2.0 * (k2 + k3) + k4), v + sixth * (ng + 2.0 * (ng + ng) + ng)
+
+
+def _may_cross(g0, d0, g1, d1, h, contact: bool):
+    """False only where ``hybrid._downward_bracket`` finds no crossing of a guard over a step
+    (values g, time derivatives d at both ends, step h): a superset of the integrator's
+    detection, from bounds on its Hermite cubic p(s) = L(s) + s(1-s)((1-s) a + s b) (L the
+    chord, a = h d0 - Δ, b = Δ - h d1, Δ = g1 - g0), so min(g0, g1) + min(a, b, 0)/4 <= p <=
+    max(g0, g1) + max(a, b, 0)/4, widened by 1e-5 of the cubic's scale (its float32 rounding
+    is below 4e-6). A crossing needs a value > 0 followed by one <= 0 (or, on a contact, a
+    start on the guard). Where |c2| + |c3| <= |c1| / 2 the computed cubic has the sign of c1
+    beyond s = 0 exactly, so it cannot cross when rising from >= 0, nor when falling from
+    < 0 (or from 0, on a guard that is not a contact)."""
+    c0, c1, c2, c3 = _hermite(g0, d0, g1, d1, h)
+    hd1 = h * d1
+    delta = g1 - g0
+    a, b = c1 - delta, delta - hd1
+    err = 1e-5 * (jnp.abs(g0) + jnp.abs(g1) + jnp.abs(c1) + jnp.abs(hd1))
+    lower = jnp.minimum(g0, g1) + 0.25 * jnp.minimum(jnp.minimum(a, b), 0.0)
+    upper = jnp.maximum(g0, g1) + 0.25 * jnp.maximum(jnp.maximum(a, b), 0.0)
+    mono = jnp.abs(c2) + jnp.abs(c3) <= 0.5 * jnp.abs(c1)
+    falling_out = (c0 < 0) if contact else (c0 <= 0)
+    never = mono & (((c1 > 0) & (c0 >= 0)) | ((c1 < 0) & falling_out))
+    return (lower <= err) & (upper > -err) & ~never
+
+
+def _hermite(g0, d0, g1, d1, h):
+    from jaxbasin.simulate.hybrid import _hermite_coefficients
+
+    return _hermite_coefficients(g0, d0, g1, d1, h)
+
+
+def _locate_ballistic(x0, v0, tau, ng, event: int):
+    """``hybrid.locate_event`` for guard ``event`` (0: x, the impact; 1: x', the apex): an
+    RK4 step to ``tau``, then one Newton correction of the guard along the flow."""
+    xe, ve = _ballistic_rk4(x0, v0, tau, ng)
+    ge, de = (xe, ve) if event == 0 else (ve, ng)
+    dt = -ge / jnp.where(de == 0, 1.0, de)
+    dt = jnp.where(jnp.isfinite(dt), dt, 0.0)
+    return xe + dt * ve, ve + dt * ng, tau + dt
+
+
+def _event_segment(x, v, r, eps, ng, h, settings: IntegratorSettings):
+    """One segment of ``hybrid.hybrid_step`` (its ``_segment``) for the multi-surface ball
+    at (x, x') = (x, v) over a surface of restitution ``eps``, with ``r`` of the step left:
+    an RK4 step over ``r``, the first event of both guards (Hermite bracket and Newton root,
+    as ``hybrid._first_event``), then the impact located and reset (x'+ = -ε x'-, FAIL if
+    not upwards; the rest of the step is left to the next segment) or the apex (terminal)
+    deferred. Returns (x, v, status, time left in the step, tau of a deferred apex)."""
+    from jaxbasin.simulate.hybrid import _PENDING, _downward_bracket, first_downward_root
+
+    iterations = settings.root_iterations
+
+    def detect(x0, v0, r):
+        x1, v1 = _ballistic_rk4(x0, v0, r, ng)
+        found = jnp.asarray(False)
+        event = jnp.asarray(0, jnp.int32)
+        best = jnp.full_like(x0, jnp.inf)
+        for i, (g0, d0, g1, d1, contact) in enumerate(((x0, v0, x1, v1, True),
+                                                       (v0, ng, v1, ng, False))):
+            hit, _, _ = _downward_bracket(*_hermite(g0, d0, g1, d1, r), on_guard=contact)
+            _, s = first_downward_root(g0, d0, g1, d1, r, iterations, on_guard=contact)
+            ok = hit & (s < best)
+            found = found | ok
+            event = jnp.where(ok, i, event)
+            best = jnp.where(ok, s, best)
+        return x1, v1, found, event, jnp.where(found, best, 0.0) * r
+
+    x1, v1, found, event, tau = apart(h > 0, detect, x, v, r)
+    _, ve, tau_e = apart(h > 0, lambda *a: _locate_ballistic(*a, 0), x, v, tau, ng)
+    defer = found & (event == 1)
+    bounce = found & (event == 0)
+    vp = -eps * ve
+    x_new = jnp.where(bounce, jnp.zeros_like(x), jnp.where(defer, x, x1))
+    v_new = jnp.where(bounce, vp, jnp.where(defer, v, v1))
+    status = jnp.where(bounce, jnp.where(vp <= 0, FAIL, RUNNING),
+                       jnp.where(defer, _PENDING, RUNNING)).astype(jnp.int32)
+    rem = jnp.where(bounce, jnp.maximum(r - tau_e, 0.0), jnp.zeros_like(r))
+    return x_new, v_new, status, rem, jnp.where(defer, tau, 0.0)
+
+
+def apex_flight(ball: MultiSurfaceBall, x, v, surface, dt, max_steps: int,
+                settings: IntegratorSettings | None = None):
+    """Next apex height of the ball at height ``x``, velocity ``v`` over ``surface``
+    (0-based), by the hybrid integrator's event-located RK4 with step ``dt`` (as ``flight``,
+    to float32 rounding); +inf if no apex came within ``max_steps`` steps (or the ball
+    stuck). One ball, scalars (vmap it); the rounds are described above ``_ballistic_rk4``.
+
+    The carry holds the time ``r`` left in the current step (``dt``, or what a bounce left
+    of it: the integrator's next segment, taken by the next plain or event segment
+    without counting a new step), the segments taken in the step (its Zeno bound) and the
+    steps taken."""
+    from jaxbasin.simulate.hybrid import _PENDING
+
+    settings = settings or IntegratorSettings()
+    x = jnp.asarray(x, jnp.float32)
+    v = jnp.asarray(v, x.dtype)
+    ng = -jnp.asarray(ball.gravity, x.dtype)
+    eps = jnp.asarray(ball.restitutions, x.dtype)[surface]
+    h = jnp.asarray(dt, x.dtype)
+    zero = jnp.asarray(0, jnp.int32)
+
+    def trial(x, v, r):
+        x1, v1 = _ballistic_rk4(x, v, r, ng)
+        flag = _may_cross(x, v, x1, v1, r, True) | _may_cross(v, ng, v1, ng, r, False)
+        return x1, v1, flag
+
+    def may_go(status, n, seg):  # a new step, or the next segment of this one
+        return (status == RUNNING) & jnp.where(seg == 0, n < max_steps,
+                                               seg <= settings.max_events)
+
+    def plain_cond(c):
+        _, _, r, status, n, seg, flag, _ = c
+        return may_go(status, n, seg) & ~flag
+
+    def plain(c):  # an RK4 step (or the rest of one) that no guard can cross
+        x, v, r, status, n, seg, _, tau = c
+        x1, v1, flag = apart(h > 0, trial, x, v, r)
+        go = ~flag
+        return (jnp.where(go, x1, x), jnp.where(go, v1, v), jnp.where(go, h, r), status,
+                n + (go & (seg == 0)).astype(jnp.int32), jnp.where(go, 0, seg), flag, tau)
+
+    def event_cond(c):
+        _, _, _, status, n, seg, flag, _ = c
+        return may_go(status, n, seg) & flag
+
+    def event(c):  # the integrator's segment, while the next one may hold an event
+        x, v, r, _, n, seg, _, _ = c
+        x, v, status, rem, tau = _event_segment(x, v, r, eps, ng, h, settings)
+        n = n + (seg == 0).astype(jnp.int32)
+        more = rem > 0
+        zeno = more & (status == RUNNING) & (seg + 1 > settings.max_events)
+        status = jnp.where(zeno, ZENO, status).astype(jnp.int32)
+        r, seg = jnp.where(more, rem, h), jnp.where(more, seg + 1, 0)
+        _, _, flag = apart(h > 0, trial, x, v, r)
+        return x, v, r, status, n, seg, flag, tau
+
+    def round_cond(c):
+        _, _, _, status, n, seg, _, _ = c
+        return may_go(status, n, seg)
+
+    def one_round(c):
+        c = jax.lax.while_loop(plain_cond, plain, c)
+        return jax.lax.while_loop(event_cond, event, c)
+
+    init = (x, v, h, jnp.asarray(RUNNING, jnp.int32), zero, zero, jnp.asarray(False),
+            jnp.zeros_like(x))
+    x, v, _, status, _, _, _, tau = jax.lax.while_loop(round_cond, one_round, init)
+    apex, _, _ = _locate_ballistic(x, v, tau, ng, 1)
+    return jnp.where(status == _PENDING, apex, jnp.inf)
+
+
+@jax.jit
+def apex_flight_batch(ball: MultiSurfaceBall, x, surface, dt, max_steps):
+    """``apex_flight`` vmapped over states (P, 2) and surfaces (P,) (``flight_batch``'s
+    signature)."""
+    return jax.vmap(lambda p, s: apex_flight(ball, p[0], p[1], s, dt, max_steps))(x, surface)
+
+
 def max_flight_steps(ball: MultiSurfaceBall, h_max: float, dt: float, dx_max: float = 0.0):
     """Steps that cover a fall from h_max (at speed up to dx_max) and the rise after the
     bounce on the bounciest surface, with a margin of 4 steps."""
@@ -99,14 +296,32 @@ def max_flight_steps(ball: MultiSurfaceBall, h_max: float, dt: float, dx_max: fl
 
 
 @pytree_dataclass
+class SwitchState:
+    """A subtask's state at the switch instant (module docstring): apex height ``h`` (its
+    cell's height), ``surface`` beneath the ball (int32, 0-based), apexes waited ``k``
+    (int32), the next apex height ``h_next`` over that surface (+inf: none within the
+    integrator's steps) and ``status`` (RUNNING, GOAL or FAIL)."""
+
+    h: jax.Array
+    surface: jax.Array
+    k: jax.Array
+    h_next: jax.Array
+    status: jax.Array
+
+
+@pytree_dataclass
 class SwitchTask:
-    """Subtask M_{start -> target} (0-based surfaces) as an M-learning task (module doc)."""
+    """Subtask M_{origin -> target} (0-based surfaces) as a decision task for the M engine
+    (``jaxbasin.tasks.contract``, with ``n_goal`` and ``goal_cell``; module docstring).
+
+    ``origin`` is the surface the subtask starts on (named so because ``start(u)`` is the
+    contract's start sampler); the state is a ``SwitchState``."""
 
     ball: MultiSurfaceBall
     edges: jnp.ndarray
     h_max: float
     dt: float
-    start: int = 1
+    origin: int = 1
     target: int = 2
     horizon: int = static_field(1)
     max_steps: int = static_field(100)
@@ -139,53 +354,66 @@ class SwitchTask:
         return self.n_heights
 
     def height_cell(self, h):
+        """The cell of height ``h``: the number of interior edges <= h (a binary search;
+        comparing with all 255 edges cost the M engine a quarter of its step)."""
         inner = jnp.asarray(self.edges)[1:-1].astype(jnp.asarray(h).dtype)
-        return jnp.sum(h >= inner).astype(jnp.int32)
+        return jnp.searchsorted(inner, h, side="right").astype(jnp.int32)
 
     def _flight(self, h, surface):
         if self.transition == "closed_form":  # the oracle, for fast tests only
             return self.ball.next_apex_height(h, surface)
-        return flight(self.ball, jnp.stack([h, jnp.zeros_like(h)]), surface, self.dt,
-                      self.max_steps)
+        return apex_flight(self.ball, h, jnp.zeros_like(h), surface, self.dt, self.max_steps)
 
-    def sample(self, u):
+    def start(self, u) -> SwitchState:
         h = jnp.maximum(u[0] * self.h_max, 1e-6 * self.h_max)
-        s = jnp.asarray(self.start, jnp.int32)
-        return (h, s, jnp.asarray(0, jnp.int32), self._flight(h, s))
+        s = jnp.asarray(self.origin, jnp.int32)
+        return SwitchState(h, s, jnp.asarray(0, jnp.int32), self._flight(h, s),
+                           jnp.asarray(RUNNING, jnp.int32))
 
-    def cell(self, x):
-        h, s, k, _ = x
-        return (k * self.n_surfaces + s) * self.n_heights + self.height_cell(h)
+    def status(self, state: SwitchState):
+        return state.status
 
-    def allowed(self, x):
-        _, s, _, h_next = x
+    def cell(self, state: SwitchState):
+        k = jnp.minimum(state.k, self.horizon - 1)  # a FAIL after the last wait: k = horizon
+        return (k * self.n_surfaces + state.surface) * self.n_heights + \
+            self.height_cell(state.h)
+
+    def goal_cell(self, state: SwitchState):
+        """The post-switch apex's height cell (on the target surface)."""
+        return self.height_cell(state.h)
+
+    def allowed(self, state: SwitchState):
+        h_next = state.h_next
         inside = jnp.isfinite(h_next) & (h_next < self.h_max)
-        return self.ball.allowed_shifts(h_next, s) & inside
+        return self.ball.allowed_shifts(h_next, state.surface) & inside
 
-    def step(self, x, a):
-        _, s, k, h_next = x
-        s2 = (s + a - self.ball.max_shift).astype(jnp.int32)
+    def step(self, state: SwitchState, a) -> SwitchState:
+        """Shift by action ``a`` at the next apex: the goal, a wait (the state there, with
+        the flight after it), or FAIL; a finished state is not moved."""
+        s2 = (state.surface + a - self.ball.max_shift).astype(jnp.int32)
         goal = s2 == self.target
-        wait = (~goal) & (k + 1 < self.horizon)
+        wait = (~goal) & (state.k + 1 < self.horizon)
         if self.horizon > 1:
-            h_after = self._flight(h_next, s2)
+            h_after = self._flight(state.h_next, s2)
         else:  # nothing follows the only decision: skip the flight
-            h_after = jnp.full_like(h_next, jnp.inf)
+            h_after = jnp.full_like(state.h_next, jnp.inf)
         status = jnp.where(goal, GOAL, jnp.where(wait, RUNNING, FAIL)).astype(jnp.int32)
-        x2 = (h_next, s2, (k + 1).astype(jnp.int32), h_after)
-        return x2, status, self.height_cell(h_next)
+        moved = SwitchState(state.h_next, s2, (state.k + 1).astype(jnp.int32), h_after,
+                            status)
+        alive = state.status == RUNNING
+        return jax.tree.map(lambda a_, b_: jnp.where(alive, a_, b_), moved, state)
 
     def entry_cells(self) -> np.ndarray:
-        """Bool mask (n_cells,): the subtask's start states (k = 0, S = start)."""
+        """Bool mask (n_cells,): the subtask's start states (k = 0, S = origin)."""
         mask = np.zeros(self.n_cells, bool)
-        s = int(self.start)
+        s = int(self.origin)
         mask[s * self.n_heights:(s + 1) * self.n_heights] = True
         return mask
 
     def goal_map_to(self, nxt: SwitchTask) -> np.ndarray:
         """Goal cell c (post-switch, height cell c on ``target``) -> entry cell of ``nxt``
-        (k = 0, S = target, cell c); requires nxt.start == target and the same grid."""
-        if int(nxt.start) != int(self.target) or nxt.n_heights != self.n_heights:
+        (k = 0, S = target, cell c); requires nxt.origin == target and the same grid."""
+        if int(nxt.origin) != int(self.target) or nxt.n_heights != self.n_heights:
             raise ValueError("the next subtask must start on this subtask's target surface, "
                              "on the same height grid")
         return int(self.target) * self.n_heights + np.arange(self.n_heights)
@@ -251,7 +479,7 @@ class MultiSurfaceSetup:
         """Subtask M_{start+1 -> target+1} (arguments 0-based)."""
         ball = self.ball
         return SwitchTask(ball, jnp.asarray(self.edges, jnp.float32), float(self.h_max),
-                          float(self.dt), start=jnp.asarray(start, jnp.int32),
+                          float(self.dt), origin=jnp.asarray(start, jnp.int32),
                           target=jnp.asarray(target, jnp.int32),
                           horizon=self.horizon, transition=self.transition,
                           # static; the closed form takes no steps (one compilation for
@@ -410,24 +638,7 @@ def analytic_switch_intervals(restitutions, levels, pairs, cyclic: bool, law: st
     lv = (0.0, float(levels[0]), float(levels[1]))
     r = [height_ratio(float(e), law) for e in restitutions]
     goal = [(lv[abs(b - a)], min(1.0, r[a]) * h_max) for a, b in pairs]
-    red = list(goal)
     n = len(pairs)
-
-    def sweep():
-        changed = False
-        for k in range(n - 1 if not cyclic else n, 0, -1):
-            k = k - 1
-            nxt = red[(k + 1) % n]
-            rb = r[pairs[k][1]]
-            lo = max(red[k][0], nxt[0] / rb)
-            hi = min(red[k][1], nxt[1] / rb)
-            if not lo < hi:
-                return None
-            if (lo, hi) != red[k]:
-                changed = True
-                red[k] = (lo, hi)
-        return changed
-
     impossible = {"goal": goal, "reduced": [None] * n, "possible": False, "ratios": r}
     if any(not lo < hi for lo, hi in goal):
         return impossible
@@ -446,6 +657,20 @@ def analytic_switch_intervals(restitutions, levels, pairs, cyclic: bool, law: st
 
 
 # ---- figure data ---------------------------------------------------------------------------
+
+
+def _switch_boundary(interval, ratio: float, xs, dxs, gravity: float) -> list:
+    """The edges of a switch-height interval [lo, hi) over (x, x') of the start surface:
+    the next apex is E = x + x'^2 / 2g rising (x' > 0) and ratio · E after the bounce
+    (x' <= 0); a list of (x, x') curves inside the raster (empty for no interval)."""
+    if interval is None:
+        return []
+    v = np.linspace(dxs[0], dxs[-1], 400)
+    curves = []
+    for level in interval:
+        for sel, scale in ((v > 0, 1.0), (v <= 0, ratio)):
+            curves.append(energy_curve(level / scale, v[sel], gravity, xs[0], xs[-1]))
+    return curves
 
 
 def bouncing_ball_basins(eps_values=(0.8, 1.0, 1.25), goal_speed: float = 8.0,
@@ -472,11 +697,23 @@ def bouncing_ball_basins(eps_values=(0.8, 1.0, 1.25), goal_speed: float = 8.0,
         return (st.status == GOAL) & (st.events == 1)
 
     run = jax.jit(jax.vmap(one, in_axes=(None, 0)))  # ε is a leaf: one compilation
+    v = np.linspace(dxs[0], dxs[-1], 400)
+    out["boundary"] = []
     for eps in eps_values:
         ball = BouncingBall(restitution=eps, goal_speed=goal_speed, gravity=gravity)
         out["basin"].append(np.asarray(run(ball, pts)).reshape(X.shape))
-        out["energy_threshold"].append(goal_speed ** 2 / (2 * gravity * eps ** 2))
+        e_star = goal_speed ** 2 / (2 * gravity * eps ** 2)
+        out["energy_threshold"].append(e_star)
+        out["boundary"].append(energy_curve(e_star, v, gravity, 0.0, np.inf))
     return out
+
+
+def energy_curve(level: float, v, gravity: float, x_lo: float, x_hi: float):
+    """The curve x + x'^2 / (2 g) = level over velocities ``v``, as (x, x') arrays, kept
+    where x lies in [x_lo, x_hi] (the analytic boundaries of Fig. 6.5, 6.12, 6.13)."""
+    x = level - np.asarray(v) ** 2 / (2 * gravity)
+    ok = (x >= x_lo) & (x <= x_hi)
+    return x[ok], np.asarray(v)[ok]
 
 
 def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
@@ -514,14 +751,33 @@ def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
         for iv in (oracle["goal"][k], oracle["reduced"][k]):
             analytic.append(np.zeros_like(X, bool) if iv is None else
                             (next_apex >= iv[0]) & (next_apex < iv[1]))
+        intervals = [oracle["goal"][k], oracle["reduced"][k]]
         rows.append({"from": i + 1, "to": j + 1, "learned": learned, "analytic": analytic,
-                     "intervals": [oracle["goal"][k], oracle["reduced"][k]], "ratio": r_i})
+                     "intervals": intervals, "ratio": r_i,
+                     "boundaries": [_switch_boundary(iv, r_i, xs, dxs, setup.gravity)
+                                    for iv in intervals]})
     return {"x": xs, "dx": dxs, "subtasks": rows, "gravity": setup.gravity, "law": setup.law}
 
 
 __all__ = [
-    "LAWS", "MultiSurfaceSetup", "SwitchTask", "analytic_switch_intervals",
-    "bouncing_ball_basins", "connect", "effective_ball", "flight", "height_ratio",
+    "LAWS", "MultiSurfaceSetup", "SwitchState", "SwitchTask", "analytic_switch_intervals",
+    "apex_flight", "apex_flight_batch", "bouncing_ball_basins", "connect", "effective_ball",
+    "energy_curve", "flight", "flight_batch", "height_ratio",
     "learn_subtask", "mtable_bytes", "parse_sequence", "round_height_ratios",
     "switch_basins_xdx",
 ]
+
+
+def _bench(batches, devices, repeats, **kw):
+    from jaxbasin.bench import bench_mtable
+
+    return bench_mtable(batches, devices, repeats, **kw)
+
+
+PROBLEM = register(Problem(
+    name="multi-surface-ball",
+    description="ball over 3 switchable surfaces, shifts at apexes (§6.2.2; jaxbasin connect)",
+    system=MultiSurfaceBall,
+    engine="m",
+    bench=BenchPlan(runner=_bench, batches=(4096,), episodes=16384, options=("flight",)),
+))

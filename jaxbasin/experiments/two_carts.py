@@ -36,9 +36,13 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from jaxbasin.experiments.problem import BenchPlan, Problem, register
+from jaxbasin.learn.grid import uniform_grid
+from jaxbasin.learn.sampling import BoxSampler
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.base import check_range
+from jaxbasin.systems.base import FAIL, GOAL, RUNNING, check_range
 from jaxbasin.systems.two_carts import THESIS_INITIAL_Q, THESIS_INITIAL_V, TwoCarts
+from jaxbasin.tasks.timestepped import TimeSteppedTask
 
 DTYPES = ("float32", "float64")
 
@@ -407,3 +411,43 @@ def thesis_figures_data(dt: float = 1e-3, t_final: float = 60.0, *, dtype: str =
     run = simulate_two_carts(dt, t_final, dtype=dtype)
     exact = exact_solution(t_final=t_final) if exact is None else exact
     return with_exact(run, exact)
+
+
+def _bench(batches, devices, repeats, **kw):
+    from jaxbasin.bench import bench_two_carts
+
+    return bench_two_carts(batches, devices, repeats, **kw)
+
+
+PROBLEM = register(Problem(
+    name="two-carts",
+    description="two carts on springs against a wall, Moreau time-stepping (§2.4.1; "
+                "jaxbasin simulate two-carts)",
+    system=TwoCarts,
+    engine="simulate",
+    bench=BenchPlan(runner=_bench, batches=(4096, 16384), episodes=1000,
+                    options=("sweeps",)),
+))
+
+
+def carts_task(forces=(-2.0, 0.0, 2.0), dt: float = 1e-2, steps: int = 25,
+               counts=(6, 6, 5, 5), band=(0.6, 1.0), speed: float = 0.3):
+    """A learning task on the time-stepped two carts (issue 14): push cart 2 with one of
+    ``forces`` (N) for ``steps`` Moreau steps of ``dt`` per decision, to bring cart 1 into
+    the band ``band[0] <= x1 <= band[1]`` with ``|x1'| < speed`` (GOAL) without touching
+    the wall again (a wall impulse, or x1 > 1.5: FAIL). Episodes start at rest with x1, x2
+    uniform on [0.05, 0.5]; cells over (x1, x2, x1', x2') on [0, 1.5] × [0, 1.7] × [-2, 2]².
+    One frictionless contact: one Gauss–Seidel sweep is exact (``TimeStepSettings``)."""
+    lo, hi = float(band[0]), float(band[1])
+
+    def outcome(state):
+        x1, v1 = state.q[0], state.v[0]
+        goal = (x1 >= lo) & (x1 <= hi) & (jnp.abs(v1) < speed)
+        fail = (state.impulse_n[0] > 0) | (x1 > 1.5)
+        return jnp.where(fail, FAIL, jnp.where(goal, GOAL, RUNNING)).astype(jnp.int32)
+
+    controls = jnp.asarray([[0.0, f] for f in forces], jnp.float32)
+    grid = uniform_grid([0.0, 0.0, -2.0, -2.0], [1.5, 1.7, 2.0, 2.0], list(counts))
+    sampler = BoxSampler(jnp.asarray([0.05, 0.05, 0.0, 0.0]), jnp.asarray([0.5, 0.5, 0.0, 0.0]))
+    return TimeSteppedTask(TwoCarts(), ts.TimeStepSettings(dt=dt, iterations=1), controls,
+                           grid, sampler, outcome, steps=steps)

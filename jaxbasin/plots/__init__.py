@@ -6,8 +6,11 @@ from jaxbasin.plots.figures import (
     plot_gridworld,
     plot_learning_curve,
     plot_pd_basins,
+    plot_sweep,
     save_experiment_figures,
+    save_figure,
 )
 
-__all__ = ["plot_basin", "plot_gridworld", "plot_learning_curve", "plot_pd_basins",
-           "save_experiment_figures"]
+__all__ = ["plot_basin", "plot_gridworld", "plot_learning_curve", "plot_pd_basins", "plot_sweep",
+           "save_experiment_figures",
+           "save_figure"]

@@ -12,11 +12,6 @@ import numpy as np  # noqa: E402
 from matplotlib import patheffects  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
-from jaxbasin.systems.gridworld import MOVES  # noqa: E402
-
-_LABELS = {"theta": "θ (rad)", "dtheta": "θ' (rad/τ)", "x1": "x1", "x2": "x2",
-           "row": "row", "col": "column"}
-
 
 def _extent(a, b):
     da, db = a[1] - a[0], b[1] - b[0]
@@ -52,8 +47,8 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
               fontsize=7, frameon=False)
     c = experiment.comparison
-    ax.set_xlabel(_LABELS.get(na, na))
-    ax.set_ylabel(_LABELS.get(nb, nb))
+    ax.set_xlabel(setup.labels.get(na, na))
+    ax.set_ylabel(setup.labels.get(nb, nb))
     line = f"learned: IoU {c.iou:.3f}, precision {c.precision:.3f}, recall {c.recall:.3f}"
     v = experiment.verified_comparison
     if v is not None:
@@ -64,27 +59,26 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     return ax.figure
 
 
-def plot_gridworld(experiment):
-    """Fig. 4.4: max Q per cell with numbers (a) and greedy actions as arrows (b)."""
-    q = np.asarray(experiment.result.q[0])
-    world = experiment.setup.task.system
-    rows, cols = world.rows, world.cols
-    value = q.max(-1).reshape(rows, cols)
-    greedy = q.argmax(-1).reshape(rows, cols)
+def plot_gridworld(value, move, goal):
+    """Fig. 4.4: max Q per cell with numbers (a) and greedy moves as arrows (b). ``value``
+    (rows, cols), ``move`` (rows, cols, 2) the greedy move (d_row, d_col) per cell, ``goal``
+    (row, col)."""
+    rows, cols = value.shape
+    goal = tuple(goal)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 4.2))
     a1.imshow(value, cmap="viridis")
     for r in range(rows):
         for c in range(cols):
-            a1.text(c, r, "G" if (r, c) == tuple(world.goal) else f"{value[r, c]:.2f}",
+            a1.text(c, r, "G" if (r, c) == goal else f"{value[r, c]:.2f}",
                     ha="center", va="center", color="w", fontsize=9)
     a1.set_title("max_a Q(s, a)  (Fig. 4.4a)")
     a2.imshow(np.zeros((rows, cols)), cmap="Greys", vmin=0, vmax=1)
     for r in range(rows):
         for c in range(cols):
-            if (r, c) == tuple(world.goal):
+            if (r, c) == goal:
                 a2.text(c, r, "G", ha="center", va="center", fontsize=12)
                 continue
-            dr, dc = MOVES[greedy[r, c]]
+            dr, dc = move[r, c]
             a2.arrow(c - 0.25 * dc, r - 0.25 * dr, 0.4 * dc, 0.4 * dr, head_width=0.15,
                      length_includes_head=True, color="k")
     a2.set_title("greedy actions  (Fig. 4.4b)")
@@ -109,9 +103,9 @@ def plot_learning_curve(curve, batch: int, ax=None):
     return ax.figure
 
 
-def plot_pd_basins(data, learned=None):
+def plot_pd_basins(data, learned=None, labels=("θ (rad)", "θ' (rad/τ)")):
     """Fig. 5.8: PD swing-leg basins for each gain, over the actuated bound (and the
-    learned basin if given)."""
+    learned basin if given); ``labels`` of the two slice axes."""
     theta, dtheta = data["theta"], data["dtheta"]
     gains = sorted(data["basins"])
     fig, axes = plt.subplots(1, len(gains), figsize=(4 * len(gains), 3.6), sharey=True)
@@ -123,29 +117,49 @@ def plot_pd_basins(data, learned=None):
         if learned is not None:
             ax.contour(theta, dtheta, learned.T.astype(float), levels=[0.5], colors="tab:red")
         ax.set_title(f"PD swing leg, K = {k:g}", fontsize=9)
-        ax.set_xlabel(_LABELS["theta"])
-    np.atleast_1d(axes)[0].set_ylabel(_LABELS["dtheta"])
+        ax.set_xlabel(labels[0])
+    np.atleast_1d(axes)[0].set_ylabel(labels[1])
     fig.tight_layout()
     return fig
 
 
-def save_experiment_figures(experiment, out_dir) -> list[str]:
-    """Write the experiment's figures as PNG into ``out_dir``; returns the paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
+def save_figure(fig, out_dir, name: str) -> str:
+    """Write ``fig`` as ``out_dir/name`` (PNG, 110 dpi), close it; returns the path."""
+    path = Path(out_dir) / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
 
-    def save(fig, name):
-        path = out / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(str(path))
 
-    if experiment.setup.name == "gridworld":
-        save(plot_gridworld(experiment), "gridworld.png")
+def save_experiment_figures(experiment, out_dir, figures=None) -> list[str]:
+    """Write the experiment's figures as PNG into ``out_dir``; returns the paths.
+    ``figures(experiment, out_dir) -> paths`` draws the problem's own figures in place of
+    the basin on the slice (``Problem.figures``); the learning curve follows."""
+    if figures is not None:
+        paths = list(figures(experiment, out_dir))
     else:
-        save(plot_basin(experiment), "basin.png")
+        paths = [save_figure(plot_basin(experiment), out_dir, "basin.png")]
     if len(experiment.result.curve):
-        save(plot_learning_curve(experiment.result.curve, experiment.setup.cfg.batch),
-             "learning_curve.png")
+        paths.append(save_figure(
+            plot_learning_curve(experiment.result.curve, experiment.setup.cfg.batch),
+            out_dir, "learning_curve.png"))
     return paths
+
+
+def plot_sweep(curves: dict, system: str):
+    """IoU, precision and recall against cell size (log axis); ``curves`` from
+    ``jaxbasin.experiments.sweep.sweep_curves``."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for key, marker in (("iou", "o"), ("precision", "s"), ("recall", "^")):
+        ax.plot(curves["cell_size"], curves[key], marker=marker, label=key)
+    ax.set_xscale("log")
+    ax.invert_xaxis()
+    ax.set_xlabel("cell size along the first axis (smaller →)")
+    ax.set_ylabel("agreement with the reference")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(f"{system}: reconstructed basin vs cell size", fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -10,7 +10,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 
 def _extent(x, y):
@@ -24,15 +23,11 @@ def plot_bouncing_ball(data):
     eps = data["eps"]
     fig, axes = plt.subplots(1, len(eps), figsize=(4.2 * len(eps), 3.6), squeeze=False)
     x, dx = data["x"], data["dx"]
-    g = data.get("gravity", 9.81)
-    for ax, e, basin, e_star in zip(axes[0], eps, data["basin"], data["energy_threshold"],
-                                    strict=True):
+    for ax, e, basin, (xb, vb) in zip(axes[0], eps, data["basin"], data["boundary"],
+                                      strict=True):
         ax.imshow(basin.T, origin="lower", extent=_extent(x, dx), aspect="auto",
                   cmap="Oranges", vmin=0, vmax=1.5, interpolation="nearest")
-        v = np.linspace(dx[0], dx[-1], 400)
-        xb = e_star - v ** 2 / (2 * g)
-        ok = xb >= 0
-        ax.plot(xb[ok], v[ok], "k-", lw=1.2, label="analytic boundary")
+        ax.plot(xb, vb, "k-", lw=1.2, label="analytic boundary")
         c = data["goal_speed"]
         ax.plot([0, 0], [c, dx[-1]], color="tab:blue", lw=5, label="G")
         ax.set_title(f"ε = {e:g}")
@@ -47,23 +42,16 @@ def plot_switch_basins(data):
     """Fig. 6.12/6.13: per subtask (columns), the learned basin over (x, x') of the start
     surface, disconnected (top) and connected (bottom), with the analytic boundaries."""
     rows = data["subtasks"]
-    x, dx, g = data["x"], data["dx"], data["gravity"]
+    x, dx = data["x"], data["dx"]
     fig, axes = plt.subplots(2, len(rows), figsize=(4.0 * len(rows), 6.6), squeeze=False)
-    v = np.linspace(dx[0], dx[-1], 400)
     for col, row in enumerate(rows):
         for r, label in enumerate(("disconnected", "connected")):
             ax = axes[r][col]
             ax.imshow(row["learned"][r].T, origin="lower", extent=_extent(x, dx),
                       aspect="auto", cmap="Oranges", vmin=0, vmax=1.5,
                       interpolation="nearest")
-            iv = row["intervals"][r]
-            if iv is not None:
-                for level in iv:
-                    # next apex = E (x' > 0) and ratio * E (x' <= 0), E = x + x'^2 / 2g
-                    for sel, scale in ((v > 0, 1.0), (v <= 0, row["ratio"])):
-                        xb = level / scale - v[sel] ** 2 / (2 * g)
-                        ok = (xb >= x[0]) & (xb <= x[-1])
-                        ax.plot(xb[ok], v[sel][ok], "k--", lw=0.9)
+            for xb, vb in row["boundaries"][r]:
+                ax.plot(xb, vb, "k--", lw=0.9)
             ax.set_title(f"M{row['from']}->{row['to']} {label}")
             ax.set_xlabel("x")
             ax.set_ylabel("x'")

@@ -1,7 +1,7 @@
-"""The systems of SPEC §2, each a frozen parameter pytree with pure dynamics.
+"""The systems (docs/systems.md), each a frozen parameter pytree with pure dynamics.
 
-``SYSTEMS`` maps the command-line names to their classes; ``make_system(name, **params)``
-builds one with validated parameters.
+Command-line names, descriptions and learning tasks belong to the problems
+(``jaxbasin.experiments.problem``); systems know nothing about learning.
 """
 
 from __future__ import annotations
@@ -13,29 +13,6 @@ from jaxbasin.systems.bouncing_ball import BouncingBall, MultiSurfaceBall
 from jaxbasin.systems.compass_walker import CompassWalker
 from jaxbasin.systems.cubic import CubicLinear
 from jaxbasin.systems.gridworld import Gridworld
-
-SYSTEMS = {
-    "gridworld": Gridworld,
-    "cubic": CubicLinear,
-    "compass-walker": CompassWalker,
-    "bouncing-ball": BouncingBall,
-    "multi-surface-ball": MultiSurfaceBall,
-}
-
-DESCRIPTIONS = {
-    "gridworld": "5x5 navigation to the centre cell, actions N/W/S/E (§4.4)",
-    "cubic": "x1' = -x1(x1+a)(x1-a) + u, x2' = -x2; goal near (a, 0) (§5.1.1)",
-    "compass-walker": "point-mass-hip walker on slope γ with hip torque (§2.3.1, §5.2.1)",
-    "bouncing-ball": "x'' = -g, bounce x'+ = -ε x'-; goal: rebound faster than c (§6.2.1)",
-    "multi-surface-ball": "ball over 3 switchable surfaces, shifts at apexes (§6.2.2)",
-}
-
-
-def make_system(name: str, **params):
-    """Build the system called ``name`` (see ``SYSTEMS``) with parameters ``params``."""
-    if name not in SYSTEMS:
-        raise ValueError(f"unknown system {name!r}; known systems: {', '.join(SYSTEMS)}")
-    return SYSTEMS[name](**params)
 
 
 def system_parameters(system) -> dict:
@@ -49,6 +26,6 @@ def system_parameters(system) -> dict:
 
 __all__ = [
     "BouncingBall", "CompassWalker", "CubicLinear", "Gridworld", "MultiSurfaceBall",
-    "SYSTEMS", "DESCRIPTIONS", "make_system", "system_parameters",
+    "system_parameters",
     "RUNNING", "GOAL", "FAIL", "ZENO", "HALT", "UNSOLVED", "STATUS_NAMES",
 ]

@@ -1,6 +1,6 @@
 """What a system is: status codes, the hybrid-system interface, parameter validation.
 
-A continuous hybrid system (SPEC §1, thesis §2.1) is a frozen pytree dataclass with
+A continuous hybrid system (thesis §2.1; docs/hybrid_systems.md) is a frozen pytree dataclass with
 
 - ``vector_field(x, u, mode) -> dx``: the flow of the current mode, ``x`` of shape ``(n,)``;
 - ``guards(x, mode) -> g`` of shape ``(k,)``: event ``i`` happens when ``g[i]`` crosses from
@@ -39,7 +39,7 @@ import numpy as np
 RUNNING = 0
 GOAL = 1  # reached the goal set G (rewarded, §5.1 Def. 5.1)
 FAIL = 2  # fell / reached a sink / left the admissible set
-ZENO = 3  # more events inside one integrator step than allowed (SPEC §1)
+ZENO = 3  # more events in one integrator step than allowed (docs/hybrid_systems.md)
 HALT = 4  # stopped at a decision event (the multi-surface ball's apex); not a failure
 UNSOLVED = 5  # a time-stepper's contact solver stayed above its tolerance (state frozen)
 
@@ -68,13 +68,6 @@ class HybridSystem(Protocol):
     def terminal(self, x, mode): ...
 
 
-def check_finite(name: str, value: Any) -> None:
-    """Raise ``ValueError`` if ``value`` (scalar or array) has a NaN or infinity."""
-    arr = jnp.asarray(value)
-    if not bool(jnp.all(jnp.isfinite(arr))):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-
-
 def check_range(
     name: str,
     value: float,
@@ -101,7 +94,7 @@ def check_positive_int(name: str, value: Any) -> None:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
 
-def levels(low: float, high: float, n: int) -> tuple[float, ...]:
+def control_levels(low: float, high: float, n: int) -> tuple[float, ...]:
     """``n`` evenly spaced control levels on [low, high] (one level 0.0 when n == 1)."""
     check_positive_int("n_levels", n)
     if n == 1:

@@ -1,4 +1,4 @@
-"""Bouncing ball and multi-surface bouncing ball (thesis §6.2.1–6.2.2, SPEC §2.4–2.5).
+"""Bouncing ball and multi-surface bouncing ball (thesis §6.2.1–6.2.2; docs/systems.md).
 
 Bouncing ball: ``x'' = -g`` while ``x > 0`` or ``x' > 0``; at ``x = 0`` with ``x' <= 0`` the
 velocity jumps, ``x'+ = -ε x'-``. State ``(x, x')`` (height above the floor, m; velocity,
@@ -41,7 +41,7 @@ def _ballistic(x, g):
 
 @pytree_dataclass
 class BouncingBall:
-    """One ball, one floor (SPEC §2.4).
+    """One ball, one floor (thesis §6.2.1, eqs. 6.2–6.4; docs/systems.md).
 
     Args:
       restitution: ε >= 0 (ε > 1 is an energy-injecting floor, as in Fig. 6.5d).
@@ -92,7 +92,7 @@ class BouncingBall:
 
 @pytree_dataclass
 class MultiSurfaceBall:
-    """Ball over three switchable surfaces (SPEC §2.5, thesis Fig. 6.6).
+    """Ball over three switchable surfaces (thesis §6.2.2, Fig. 6.6, eqs. 6.5–6.8; docs/systems.md).
 
     Args:
       restitutions: ε of surfaces S = 1, 2, 3 (static tuple, each >= 0).

@@ -9,7 +9,7 @@ sines and cosines from ``jaxbasin.fastmath``: XLA's CPU ``jnp.sin`` is not vecto
 was the largest cost of a learning step.
 
 Model (Garcia et al. 1998, "The simplest walking model"; Wisse et al. 2005; thesis eqs.
-2.31–2.34 with their typesetting corrected as in SPEC §2.3):
+2.31–2.34 with their typesetting corrected as in docs/systems.md, "Compass walker"):
 
     θ'' = sin(θ - γ)
     φ'' = sin(θ - γ) + sin(φ) (θ'^2 - cos(θ - γ)) + T
@@ -66,14 +66,14 @@ from jaxbasin.systems.base import (
     RUNNING,
     check_positive_int,
     check_range,
-    levels,
+    control_levels,
 )
 
 #: 0.1 s in normalized time τ = sqrt(l/g) for l = 1 m, g = 9.81 m/s² (our default).
 THESIS_INTERVAL = 0.1 * math.sqrt(9.81)
 
 #: The thesis's actuated run: 19 torque levels on [-15, 15] (§5.2.1).
-THESIS_TORQUES = levels(-15.0, 15.0, 19)
+THESIS_TORQUES = control_levels(-15.0, 15.0, 19)
 
 
 @pytree_dataclass

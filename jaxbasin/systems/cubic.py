@@ -8,8 +8,10 @@ same square around (-a, 0) (status FAIL). Both end an episode. Without control
 (simulation 1) the goal's basin is x1 > 0.
 
 The exact controlled basin (``controlled_basin``). Write f(x1) = -x1³ + a² x1. Levels
-u in [umin, umax] with umin <= 0 <= umax; no time limit (the learned basin has none: γ = 1
-and bootstrapping at truncation). x2(t) = x2(0) e^{-t} does not depend on u, so the terminal
+u in [umin, umax] with umin <= 0 <= umax; no time limit (the learned basin has almost none:
+bootstrapping at truncation carries values across episodes, and with the discount 0.95 of
+``jaxbasin.experiments.cubic`` a reward is still above eps ~90 decisions away, beyond the
+27 the slowest basin points need). x2(t) = x2(0) e^{-t} does not depend on u, so the terminal
 squares can be entered only after T0 = max(0, ln(|x2(0)| / r)), and |x2| < r ever after.
 
 1. After T0 the question is one-dimensional: reach (a - r, a + r) without crossing the
@@ -44,7 +46,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING, check_positive_int, check_range, levels
+from jaxbasin.systems.base import (
+    FAIL,
+    GOAL,
+    RUNNING,
+    check_positive_int,
+    check_range,
+    control_levels,
+)
 
 
 @pytree_dataclass
@@ -61,7 +70,7 @@ class CubicLinear:
     a: float = 1.0
     goal_radius: float = 0.15
     interval: float = 0.25
-    controls: tuple[float, ...] = static_field(levels(-0.5, 0.5, 5))
+    controls: tuple[float, ...] = static_field(control_levels(-0.5, 0.5, 5))
     substeps: int = static_field(4)
 
     n_state = 2
