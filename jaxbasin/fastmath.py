@@ -2,7 +2,7 @@
 
 On XLA's CPU backend ``jnp.sin`` and ``jnp.cos`` compile to a call of a scalar library
 function per element, which XLA does not vectorize: on this project's 2-core machine a
-(sin, cos) pair ran about 9x slower than this module's (``python benchmarks/trig.py``,
+(sin, cos) pair ran about 9x slower than this module's (``python benchmarks/probes/trig.py``,
 ``benchmarks/RESULTS.md``). The compass walker evaluates
 three of them per vector-field call, twelve per RK4 step, so they were the largest single
 cost of a learning step. The functions here do the same computation in plain arithmetic,

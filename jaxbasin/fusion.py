@@ -1,7 +1,7 @@
 """Keeping XLA from recomputing a value inside the fusions that use it.
 
 XLA's CPU fusion evaluates a fused producer once for every element its consumers read.
-Profiled per fusion (``benchmarks/fusion_profile.py``) this cost the learners most of their
+Profiled per fusion (``benchmarks/probes/fusion_profile.py``) this cost the learners most of their
 time in three places: the next state's cell index fused into the gather of its 19-wide
 table rows and recomputed for each value (2.4 ms of a 12 ms compass-walker step); the
 start hashes of restarted slots fused into a select that interleaves the state components,

@@ -16,7 +16,8 @@ GAMMA = 0.009
 
 def scipy_step(z, gamma=GAMMA):
     """Reference step map written independently of the library: solve_ivp, rtol 1e-11,
-    max_step 0.01 (SPEC §2.3: near the basin edge φ - 2θ dips below zero for < 0.1 τ)."""
+    max_step 0.01 (docs/systems.md, "Compass walker": near the basin edge φ - 2θ dips below
+    zero for < 0.1 τ)."""
 
     def rhs(t, y):
         th, ph, dth, dph = y
@@ -44,7 +45,7 @@ def gait():
 
 
 def test_gait_matches_garcia_and_spec(gait):
-    # Garcia et al. 1998 print θ* = 0.2003, θ'* = -0.1998 (4 digits); SPEC §2.3 gives the
+    # Garcia et al. 1998 print θ* = 0.2003, θ'* = -0.1998 (4 digits); docs/systems.md gives the
     # scipy 1e-12 values to 10 digits. RK4 at h = 0.01 has global error ~h^4 = 1e-8.
     assert abs(gait.theta - 0.2003) < 5e-5 and abs(gait.dtheta + 0.1998) < 5e-5
     assert abs(gait.theta - 0.2003109005) < 1e-8
@@ -60,7 +61,7 @@ def test_gait_is_a_fixed_point_of_the_scipy_map(gait):
 
 
 def test_gait_eigenvalues(gait):
-    """Exact eigenvalues -0.19010 ± 0.55760i (SPEC), and a central-difference Jacobian of
+    """Exact eigenvalues -0.19010 ± 0.55760i (docs/systems.md), and a central-difference Jacobian of
     the scipy map (step 1e-5, so accurate to ~1e-6 given the 1e-11 integration)."""
     ev = np.sort_complex(gait.eigenvalues)
     np.testing.assert_allclose(ev, [-0.19010 - 0.55760j, -0.19010 + 0.55760j], atol=2e-5)

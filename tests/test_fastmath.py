@@ -58,7 +58,7 @@ def test_float64_input_keeps_double_accuracy():
 
 
 def test_traces_under_jit_and_vmap():
-    """(Its speed is measured in benchmarks/trig.py, not here.)"""
+    """(Its speed is measured in benchmarks/probes/trig.py, not here.)"""
     f = jax.jit(jax.vmap(lambda v: jnp.stack(fastmath.sincos(v))))
     out = f(jnp.linspace(-1, 1, 8, dtype=jnp.float32))
     assert out.shape == (8, 2)

@@ -1,4 +1,5 @@
-"""Fixed-step RK4 for hybrid systems, with events located inside the step (SPEC §1).
+"""Fixed-step RK4 for hybrid systems, with events located inside the step
+(docs/hybrid_systems.md; thesis §2.1, §2.4).
 
 One integrator serves every continuous system. Per step of size ``h``:
 
@@ -8,7 +9,7 @@ One integrator serves every continuous system. Per step of size ``h``:
    ``g(x0), dg/dt(x0), g(x1), dg/dt(x1)`` (``dg/dt = ∇g·f`` by ``jax.jvp``). Its first
    downward zero in ``[0, h]`` is the event candidate. Because the cubic also sees a dip
    *between* two positive end values, an event whose guard goes negative and back inside one
-   step (the compass walker's short heel-strike dips near the basin edge, SPEC §2.3) is not
+   step (the compass walker's short heel-strike dips near the basin edge, docs/systems.md) is not
    missed, unlike a sign test on the end values;
 3. the crossing is located: the step is re-integrated from ``x0`` to the cubic's root with
    one RK4 step of that size, and one Newton correction on the guard along the flow removes
