@@ -63,7 +63,8 @@ def test_vmap_over_10k_states_equals_the_per_state_loop():
     def one(x, a):
         return decision_step(walker, initial_state(x), a)
 
-    batched = jax.jit(jax.vmap(one))(jnp.asarray(x0), jnp.asarray(actions))
+    vmapped = jax.jit(jax.vmap(one))
+    batched = vmapped(jnp.asarray(x0), jnp.asarray(actions))
     single = jax.jit(one)
     # A loop over 10^4 jitted single-state calls is slow (~1 ms each); check every 20th state
     # individually and the whole batch against the statuses of a second vmap in chunks.
@@ -72,8 +73,8 @@ def test_vmap_over_10k_states_equals_the_per_state_loop():
         np.testing.assert_allclose(np.asarray(batched.x[i]), np.asarray(s.x), rtol=1e-5,
                                    atol=1e-5)
         assert int(batched.status[i]) == int(s.status)
-    chunks = [jax.jit(jax.vmap(one))(jnp.asarray(x0[i:i + 1000]), jnp.asarray(actions[i:i + 1000]))
-              for i in range(0, n, 1000)]
+    chunks = [vmapped(jnp.asarray(x0[i:i + 1000]), jnp.asarray(actions[i:i + 1000]))
+              for i in range(0, n, 1000)]  # one compilation for every chunk
     np.testing.assert_array_equal(np.concatenate([np.asarray(c.status) for c in chunks]),
                                   np.asarray(batched.status))
     statuses = set(np.unique(np.asarray(batched.status)).tolist())
