@@ -4,8 +4,8 @@
     .venv/bin/python benchmarks/probes/fusion_profile.py multi-surface-ball   # M engine
     .venv/bin/python benchmarks/probes/fusion_profile.py --hlo /tmp/step.hlo  # also the HLO
 
-Runs the engine's compiled loop (the walker: 16 learning steps of ``_run_steps_local`` at
-B = 65536 on the thesis task; the ball: 4 rounds of ``run_batch`` at its default batch),
+Runs the engine's compiled loop (the walker: 16 learning steps of ``qlearning._q_chunk`` at
+B = 65536 on the thesis task; the ball: 4 steps of ``mtable._m_chunk`` at its default batch),
 with the task passed as a ``jit`` argument as ``learn`` does, traces three calls and prints
 each thunk's total time per step (per round), with how many times it ran per step. The
 profiler adds ~30 %, thunks of one step run on both cores, and a ``while`` or ``cond``

@@ -17,12 +17,8 @@ from __future__ import annotations
 
 import argparse
 import collections
-import glob
-import gzip
-import json
 import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -32,9 +28,8 @@ if __package__ in (None, ""):  # run as a script from a checkout
 import jax
 import jax.numpy as jnp
 
+from benchmarks.probes.fusion_profile import profile  # the same per-thunk profiler
 from jaxbasin.baselines import numpy_timestepping as bench
-
-SKIP = ("ThunkExecutor", "$", "Pjit", "Slinky")
 
 
 def hlo_summary(text: str, top: int = 5) -> dict:
@@ -51,24 +46,6 @@ def hlo_summary(text: str, top: int = 5) -> dict:
     return {"fusion_kinds": dict(collections.Counter(re.findall(r"kind=(k\w+)", text))),
             "while": text.count(" while("), "custom_call": text.count("custom-call("),
             "largest_fused": sorted(sizes, reverse=True)[:top]}
-
-
-def thunk_times(run, units: int, calls: int = 3) -> dict:
-    """``{thunk: (ms per unit, runs per unit)}`` over ``calls`` profiled calls of ``run``."""
-    jax.block_until_ready(run())
-    with tempfile.TemporaryDirectory() as trace_dir:
-        jax.profiler.start_trace(trace_dir)
-        for _ in range(calls):
-            jax.block_until_ready(run())
-        jax.profiler.stop_trace()
-        (path,) = glob.glob(f"{trace_dir}/plugins/profile/*/*.trace.json.gz")
-        events = json.load(gzip.open(path))["traceEvents"]
-    total, count = collections.defaultdict(float), collections.Counter()
-    for e in events:
-        if e.get("ph") == "X" and not e["name"].startswith(SKIP):
-            total[e["name"]] += e["dur"] / 1e3 / (calls * units)
-            count[e["name"]] += 1
-    return {k: (v, count[k] / (calls * units)) for k, v in total.items()}
 
 
 def main(argv=None) -> int:
@@ -95,7 +72,7 @@ def main(argv=None) -> int:
         best = min(best, time.perf_counter() - t0)
     print(f"{best / args.steps * 1e3:.3f} ms per step, "
           f"{args.batch * args.steps / best:.3g} instance-steps/s (best of 5, no profiler)")
-    rows = thunk_times(lambda: run(carts, q0, v0), args.steps)
+    rows = profile(lambda: run(carts, q0, v0), args.steps)
     for name, (ms, n) in sorted(rows.items(), key=lambda kv: -kv[1][0])[:args.top]:
         print(f"  {ms * 1e3:8.2f} us/step  {n:6.1f}x  {name}")
     return 0

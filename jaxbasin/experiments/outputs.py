@@ -25,8 +25,7 @@ def write_outputs(experiment, problem, out, extras: bool = True) -> dict:
     setup, result = experiment.setup, experiment.result
     summary = experiment.summary()
     np.savez_compressed(out / "q.npz", q=result.q, curve=result.curve)
-    axes = {name: values for name, values in setup.axes.items()}
-    np.savez_compressed(out / "basin.npz", **axes, mask=experiment.mask,
+    np.savez_compressed(out / "basin.npz", **setup.axes, mask=experiment.mask,
                         verified=experiment.verified, value=experiment.value,
                         reference=setup.reference)
     figures = save_experiment_figures(experiment, out, problem.figures)

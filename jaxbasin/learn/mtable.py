@@ -129,7 +129,10 @@ class _StartIf:
     """``task`` whose ``start`` runs only where ``pred`` (an unbatched scalar) holds, zeros
     of its state otherwise: ``slots.advance`` computes the start states of every slot and
     selects the restarted ones, and a step in which no episode restarts (the last ones of a
-    run) would pay a whole batch of starts (the multi-surface ball: a batch of flights)."""
+    run) would pay a whole batch of starts (the multi-surface ball: a batch of flights).
+    Not done in ``slots.advance`` for every task: there the cond around the compass
+    walker's cheap starts cost the Q engine 2-7 % per round (3 more fusions;
+    ``benchmarks/ab.py``, 3 rounds, best 0.98x)."""
 
     def __init__(self, task, pred):
         self._task, self._pred = task, pred

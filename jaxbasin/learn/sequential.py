@@ -44,8 +44,8 @@ def sequential_q_learning(task, cfg: QConfig, episodes: int, seed: int = 0) -> n
         for t in range(h):
             if int(status_of(st)) != RUNNING:
                 break
-            ok = (list(range(n_actions)) if allowed is None else
-                  [b for b in range(n_actions) if bool(np.asarray(allowed(st))[b])])
+            mask = [True] * n_actions if allowed is None else np.asarray(allowed(st))
+            ok = [b for b in range(n_actions) if mask[b]]
             if not ok:
                 break
             s = int(cell(st))
