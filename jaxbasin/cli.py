@@ -322,7 +322,13 @@ def cmd_learn(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from jaxbasin.experiments.sweep import sweep, sweep_curves, sweep_plan, sweep_problem
+    from jaxbasin.experiments.sweep import (
+        sweep,
+        sweep_curves,
+        sweep_plan,
+        sweep_problem,
+        sweep_setup,
+    )
     from jaxbasin.plots import plot_sweep
 
     problem = sweep_problem(args.system)
@@ -348,6 +354,12 @@ def cmd_sweep(args) -> int:
             raise ValueError(f"--episodes-per-cell {per_cell}: grid {n} would run "
                              f"{episodes:,} episodes, more than the engine's int32 episode "
                              "ids allow (2^31)")
+        batch = sweep_setup(args.system, counts).cfg.batch
+        if episodes / batch < MIN_ROUNDS:
+            warn(f"grid {n}: {episodes:,} episodes ({per_cell} per start cell) are "
+                 f"{episodes / batch:.3g} rounds of the batch {batch:,}, fewer than "
+                 f"{MIN_ROUNDS}; every slot of a round reads the tables as they were when it "
+                 "started, so the basin comes out too small (raise --episodes-per-cell)")
     out = prepare_out(args.out or f"runs/sweep-{args.system}")
 
     def show(row):

@@ -455,3 +455,16 @@ def test_available_memory_reads_meminfo():
     with open("/proc/meminfo") as f:
         line = next(ln for ln in f if ln.startswith("MemAvailable:"))
     assert available_memory() == pytest.approx(int(line.split()[1]) * 1024, rel=0.2)
+
+
+def test_sweep_warns_about_few_rounds(tmp_path):
+    """A sweep whose episodes fill fewer than MIN_ROUNDS batches learns too small a basin:
+    it says so before running (and does not when the rounds suffice)."""
+    argv = ["sweep", "cubic", "--grids", "12", "--json", "--out"]
+    few, enough = run_cases([
+        {"argv": argv + [str(tmp_path / "few"), "--episodes-per-cell", "2"]},
+        {"argv": argv + [str(tmp_path / "enough"), "--episodes-per-cell", "500"]}], tmp_path)
+    assert few["rc"] == 0 and enough["rc"] == 0, (few["err"], enough["err"])
+    assert "jaxbasin: warning: grid 12: 288 episodes (2 per start cell)" in few["err"]
+    assert "fewer than 16" in few["err"]
+    assert "warning" not in enough["err"]

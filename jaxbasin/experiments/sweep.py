@@ -54,6 +54,14 @@ def sweep_plan(system: str, n: int, episodes_per_cell: int) -> tuple[tuple[int, 
     return counts, episodes_per_cell * start, plan.cell_size(n) if plan.cell_size else 1 / n
 
 
+def sweep_setup(system: str, counts, batch: int | None = None):
+    """The setup of one sweep run on grid ``counts`` (the plan's, else the problem's)."""
+    problem = sweep_problem(system)
+    plan = problem.sweep
+    return (plan.setup(counts, batch) if plan.setup else
+            problem.make_setup(grid=counts, batch=batch))
+
+
 def sweep(system: str, grids=None, episodes_per_cell: int | None = None, seed: int = 0,
           batch: int | None = None, on_row=None) -> list[SweepRow]:
     """Learn and compare on each grid (default: the problem's); returns one row per grid
@@ -70,8 +78,7 @@ def sweep(system: str, grids=None, episodes_per_cell: int | None = None, seed: i
     rows = []
     for n in grids:
         counts, episodes, size = sweep_plan(system, n, episodes_per_cell)
-        setup = (plan.setup(counts, batch) if plan.setup else
-                 problem.make_setup(grid=counts, batch=batch))
+        setup = sweep_setup(system, counts, batch)
         # The rows score the max-Q read-out only, so the verified one is not computed.
         exp = run_experiment(setup, episodes=episodes, seed=seed, verify=False)
         c = exp.comparison

@@ -467,11 +467,13 @@ def _terminal_step(system, state: SimState, f0, u, h, settings: IntegratorSettin
         f1 = f(x1)
         return SimState(x1, mode, system.terminal(x1, mode), state.t + h, state.events), f1, None
 
-    def tests(x0, f0, x1):
-        f1 = f(x1)
-        return f1, system.terminal(x1, mode), _crossing(system, mode, x0, f0, x1, f1, h, 0)
+    def tests(x0, f0, x1, f1):
+        return system.terminal(x1, mode), _crossing(system, mode, x0, f0, x1, f1, h, 0)
 
-    f1, end_status, crossing = apart(h > 0, tests, state.x, f0, x1)
+    # The step-end vector field is compiled apart from the tests too: inside them XLA
+    # computed it twice, once for this output and once for the crossing's Hermite state.
+    f1 = apart(h > 0, f, x1)
+    end_status, crossing = apart(h > 0, tests, state.x, f0, x1, f1)
     out_state = SimState(x1, mode, end_status, state.t + h, state.events)
     out_state, out_f = _freeze_where(jnp.any(crossing.hit), state, f0, out_state, f1)
     return out_state, out_f, crossing
