@@ -37,6 +37,7 @@ from jaxbasin.cli_checks import (
     write_json,
 )
 from jaxbasin.cli_connect import add_connect_parser
+from jaxbasin.cli_reproduce import add_reproduce_parser
 from jaxbasin.cli_simulate import add_simulate_parser
 from jaxbasin.experiments import problem as registry
 from jaxbasin.systems import system_parameters
@@ -468,6 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_bench_parser(sub)
     add_connect_parser(sub)
+    add_reproduce_parser(sub)
     add_simulate_parser(sub)
     return parser
 
@@ -491,6 +493,12 @@ def main(argv: list[str] | None = None) -> int:
     2 with one ``jaxbasin: error: ...`` line for bad input, files or sizes, 130 when
     interrupted; ``--help`` and ``--version`` return 0 once printed."""
     interactive = argv is None
+    if interactive and not os.environ.get("MPLBACKEND"):
+        # The command line only writes figure files: the Agg backend, chosen here and not at
+        # import, so that notebooks keep their inline backend.
+        os.environ["MPLBACKEND"] = "agg"
+        if "matplotlib" in sys.modules:  # imported already (e.g. by a problem file)
+            sys.modules["matplotlib"].use("agg")
     try:
         parser = build_parser()
         try:

@@ -26,6 +26,7 @@ interval make the learned basin smaller.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -70,10 +71,17 @@ def walker_actuated_bound(walker: CompassWalker, theta, dtheta) -> np.ndarray:
     return ok
 
 
+@partial(jax.jit, static_argnums=3)
+def _strike_status(system, states, h, steps: int):
+    # the system is an argument (its parameters traced), so the PD gains share one program
+    return jax.vmap(lambda x: integrate_until_stop(system, initial_state(x), 0.0, h,
+                                                   steps).status)(states)
+
+
 def _simulate_to_strike(system, states, h: float, max_time: float) -> np.ndarray:
-    run = jax.jit(jax.vmap(lambda x: integrate_until_stop(
-        system, initial_state(x), 0.0, h, int(math.ceil(max_time / h))).status))
-    return np.asarray(run(jnp.asarray(states, jnp.float32))) == GOAL
+    steps = int(math.ceil(max_time / h))
+    return np.asarray(_strike_status(system, jnp.asarray(states, jnp.float32), h, steps)) \
+        == GOAL
 
 
 def walker_passive_reference(walker: CompassWalker, theta, dtheta, h: float = 0.02,

@@ -1,16 +1,31 @@
-"""The thesis's figures drawn from experiment data (Fig. 4.4, 5.3, 5.5–5.8)."""
+"""The thesis's figures drawn from experiment data (Fig. 4.4, 5.3, 5.5–5.8).
+
+Every colour and line has a legend entry or a colorbar; cells that were never credited
+(max_a Q <= eps) are drawn in grey, a colour outside the value colormap; an edge that does
+not occur on the slice (a mask that is all True or all False there) is named as such in the
+legend instead of promising a line that is not drawn. Nothing is computed here beyond the
+thresholds that decide what is drawn. No backend is chosen: in a notebook the figures show
+inline, the command line writes them with Agg (``jaxbasin.cli.main``).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import patheffects
+from matplotlib.colors import ListedColormap
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import patheffects  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
+#: Cells never credited (max_a Q <= eps) and the gridworld's goal: outside every colormap
+#: used for values (viridis).
+NEVER_CREDITED = "0.75"
+GOAL_COLOUR = "white"
+#: Basin masks drawn as a filled region: outside, inside.
+INSIDE_COLOUR = "tab:blue"
+OUTSIDE_COLOUR = "white"
 
 
 def _extent(a, b):
@@ -18,33 +33,51 @@ def _extent(a, b):
     return [a[0] - da / 2, a[-1] + da / 2, b[0] - db / 2, b[-1] + db / 2]
 
 
+def _edge(ax, a, b, mask, label: str, color, lw: float = 1.2, ls: str = "-",
+          path_effects=None) -> Line2D:
+    """Draw the edge of the boolean ``mask`` (len(a), len(b)) and return its legend handle;
+    a mask without an edge on the slice draws nothing and says so in its label."""
+    mask = np.asarray(mask, bool)
+    if mask.all():
+        label += " (all of the slice: no edge)"
+    elif not mask.any():
+        label += " (empty on the slice)"
+    else:
+        cs = ax.contour(a, b, mask.T.astype(float), levels=[0.5], colors=color,
+                        linewidths=lw, linestyles=ls)
+        if path_effects:
+            cs.set_path_effects(path_effects)
+    return Line2D([], [], label=label, color=color, lw=lw, ls=ls, path_effects=path_effects)
+
+
 def plot_basin(experiment, ax=None, title: str | None = None):
-    """max Q over the slice (colour; grey where no cell was credited), the learned basin's
-    edge (max_a Q > eps, white), the verified basin's edge (greedy rollouts reach the goal,
-    orange) and the reference (black dashed), with a legend."""
+    """The basin on the experiment's slice (Fig. 5.3, 5.5b, 5.6b, 5.7a): max_a Q per point
+    (colour, viridis), points never credited (max_a Q <= eps, grey), the learned basin's edge
+    (max_a Q > eps, white), the verified basin's edge (greedy rollouts reach the goal,
+    orange) and the reference's edge (black dashed), with a legend and the three scores of
+    each read-out in the title. ``experiment``: a ``jaxbasin.experiments.basins.Experiment``;
+    returns the figure."""
     setup = experiment.setup
     (na, a), (nb, b) = setup.axes.items()
-    ax = ax or plt.figure(figsize=(6.4, 5.6)).gca()
-    value = np.where(experiment.value > setup.cfg.eps, experiment.value, np.nan)
+    ax = ax or plt.figure(figsize=(6.4, 5.8)).gca()
+    credited = experiment.value > setup.cfg.eps
+    value = np.where(credited, experiment.value, np.nan)
+    cmap = plt.get_cmap("viridis").with_extremes(bad=NEVER_CREDITED)
     im = ax.imshow(value.T, origin="lower", extent=_extent(a, b), aspect="auto",
-                   cmap="viridis", interpolation="nearest")
-    ax.set_facecolor("0.75")  # never credited (max_a Q <= eps): outside the colormap
-    plt.colorbar(im, ax=ax, label="max_a Q (cells above eps)")
+                   cmap=cmap, interpolation="nearest")
+    ax.figure.colorbar(im, ax=ax, label="max_a Q (points above eps)")
     outline = [patheffects.withStroke(linewidth=2.6, foreground="black")]
-    handles = [Line2D([], [], color="white", lw=1.2, path_effects=outline,
-                      label="learned: max_a Q > eps"),
-               Line2D([], [], color="black", lw=1.5, ls="--", label=setup.reference_name),
-               Line2D([], [], color="0.75", lw=6, label="never credited")]
-    ax.contour(a, b, experiment.mask.T.astype(float), levels=[0.5], colors="white",
-               linewidths=1.2)
+    handles = [_edge(ax, a, b, experiment.mask, "learned: max_a Q > eps", color="white",
+                     lw=1.2, path_effects=outline)]
     if experiment.verified is not None:
-        ax.contour(a, b, experiment.verified.T.astype(float), levels=[0.5],
-                   colors="tab:orange", linewidths=1.4)
-        handles.insert(1, Line2D([], [], color="tab:orange", lw=1.4,
-                                 label="verified: greedy rollouts reach the goal"))
-    ax.contour(a, b, setup.reference.T.astype(float), levels=[0.5], colors="black",
-               linewidths=1.5, linestyles="--")
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
+        handles.append(_edge(ax, a, b, experiment.verified,
+                             "verified: greedy rollouts reach the goal", color="tab:orange",
+                             lw=1.4))
+    handles.append(_edge(ax, a, b, setup.reference, f"reference: {setup.reference_name}",
+                         color="black", lw=1.5, ls="--"))
+    if not credited.all():
+        handles.append(Patch(color=NEVER_CREDITED, label="never credited: max_a Q <= eps"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=1,
               fontsize=7, frameon=False)
     c = experiment.comparison
     ax.set_xlabel(setup.labels.get(na, na))
@@ -59,67 +92,132 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     return ax.figure
 
 
-def plot_gridworld(value, move, goal):
-    """Fig. 4.4: max Q per cell with numbers (a) and greedy moves as arrows (b). ``value``
-    (rows, cols), ``move`` (rows, cols, 2) the greedy move (d_row, d_col) per cell, ``goal``
-    (row, col)."""
+def plot_gridworld(value, move, goal, eps: float = 0.01, system: str = "gridworld"):
+    """Fig. 4.4: max_a Q per cell with its number (a) and the greedy move as an arrow (b).
+
+    ``value`` (rows, cols) max_a Q, ``move`` (rows, cols, 2) the greedy move (d_row, d_col),
+    ``goal`` (row, col). The goal cell (its table row is never updated) is drawn white and
+    marked G; cells with max_a Q <= ``eps`` (never credited) grey, without a number or an
+    arrow. Returns the figure."""
+    value = np.asarray(value, float)
     rows, cols = value.shape
-    goal = tuple(goal)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 4.2))
-    a1.imshow(value, cmap="viridis")
+    goal = tuple(int(g) for g in goal)
+    credited = value > eps
+    credited[goal] = False
+    shown = np.where(credited, value, np.nan)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 4.6))
+    cmap = plt.get_cmap("viridis").with_extremes(bad=NEVER_CREDITED)
+    im = a1.imshow(shown, cmap=cmap)
+    fig.colorbar(im, ax=a1, label="max_a Q(s, a)", shrink=0.85)
+    a1.add_patch(plt.Rectangle((goal[1] - 0.5, goal[0] - 0.5), 1, 1, color=GOAL_COLOUR))
+    lo, hi = (np.nanmin(shown), np.nanmax(shown)) if credited.any() else (0.0, 1.0)
     for r in range(rows):
         for c in range(cols):
-            a1.text(c, r, "G" if (r, c) == goal else f"{value[r, c]:.2f}",
-                    ha="center", va="center", color="w", fontsize=9)
-    a1.set_title("max_a Q(s, a)  (Fig. 4.4a)")
-    a2.imshow(np.zeros((rows, cols)), cmap="Greys", vmin=0, vmax=1)
+            if (r, c) == goal:
+                a1.text(c, r, "G", ha="center", va="center", fontsize=12)
+            elif credited[r, c]:
+                bright = (value[r, c] - lo) > 0.6 * (hi - lo)
+                a1.text(c, r, f"{value[r, c]:.2f}", ha="center", va="center", fontsize=9,
+                        color="black" if bright else "white")
+    a1.set_title(f"{system}: max_a Q per cell (thesis Fig. 4.4a)", fontsize=10)
+    at_goal = np.zeros_like(credited)
+    at_goal[goal] = True
+    a2.imshow(np.where(credited | at_goal, 0.0, np.nan),
+              cmap=ListedColormap(["white"]).with_extremes(bad=NEVER_CREDITED), vmin=0,
+              vmax=1)
     for r in range(rows):
         for c in range(cols):
             if (r, c) == goal:
                 a2.text(c, r, "G", ha="center", va="center", fontsize=12)
                 continue
+            if not credited[r, c]:
+                continue
             dr, dc = move[r, c]
             a2.arrow(c - 0.25 * dc, r - 0.25 * dr, 0.4 * dc, 0.4 * dr, head_width=0.15,
                      length_includes_head=True, color="k")
-    a2.set_title("greedy actions  (Fig. 4.4b)")
+    a2.set_title(f"{system}: greedy action per cell (thesis Fig. 4.4b)", fontsize=10)
     for a in (a1, a2):
         a.set_xticks(range(cols))
         a.set_yticks(range(rows))
-    fig.tight_layout()
+        a.set_xlabel("column")
+        a.set_ylabel("row")
+    handles = [Patch(facecolor=GOAL_COLOUR, edgecolor="k", label="G: the goal cell")]
+    if (~credited).sum() > 1:
+        handles.append(Patch(color=NEVER_CREDITED, label="never credited: max_a Q <= eps"))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     return fig
 
 
-def plot_learning_curve(curve, batch: int, ax=None):
-    """Fig. 5.7b: mean return per episode for each batch of episodes."""
-    ax = ax or plt.figure(figsize=(6, 3.5)).gca()
-    x = (np.arange(len(curve)) + 1) * batch
-    ax.plot(x, curve)
-    ax.set_xlabel("episodes")
+def curve_episodes(curve, batch: int, episodes: int | None = None) -> np.ndarray:
+    """Episodes finished at the end of each bin of the learning curve: ``batch``, 2 batch,
+    ..., and ``episodes`` for the last (short) bin; ``len(curve)`` bins."""
+    n = len(curve)
+    x = (np.arange(n) + 1) * int(batch)
+    if episodes is not None:
+        if not (n - 1) * batch < episodes <= n * batch:
+            raise ValueError(f"episodes must lie in ({(n - 1) * batch}, {n * batch}] for a "
+                             f"curve of {n} bins of batch {batch}, got {episodes}")
+        x[-1] = episodes
+    return x
+
+
+def plot_learning_curve(curve, batch: int, ax=None, episodes: int | None = None,
+                        system: str | None = None):
+    """Fig. 5.7b: mean return per bin of ``batch`` consecutive finished episodes, against the
+    episodes finished; the last bin ends at ``episodes`` (the run's total, if given) and is
+    marked when it is shorter than ``batch``. ``system`` names the system in the title.
+    Returns the figure."""
+    ax = ax or plt.figure(figsize=(6, 3.6)).gca()
+    curve = np.asarray(curve)
+    x = curve_episodes(curve, batch, episodes)
+    ax.plot(x, curve, label=f"mean return per {batch:,} finished episodes")
+    short = len(x) > 1 and x[-1] - x[-2] < batch
+    if short:
+        ax.plot(x[-1:], curve[-1:], "o", color="tab:red", ms=4,
+                label=f"last bin: the last {x[-1] - x[-2]:,} episodes to finish")
+    ax.set_xlim(0, x[-1] * 1.04)
+    ax.set_xlabel("episodes finished")
     ax.set_ylabel("mean return per episode")
-    ax.set_title("learning curve (Fig. 5.7b): mean return per batch of finished episodes",
-                 fontsize=9)
+    who = f"{system}: " if system else ""
+    ax.set_title(f"{who}learning curve ({x[-1]:,} episodes)", fontsize=9)
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
     ax.figure.tight_layout()
     return ax.figure
 
 
-def plot_pd_basins(data, learned=None, labels=("θ (rad)", "θ' (rad/τ)")):
-    """Fig. 5.8: PD swing-leg basins for each gain, over the actuated bound (and the
-    learned basin if given); ``labels`` of the two slice axes."""
+def plot_pd_basins(data, learned=None, labels=("θ (rad)", "θ' (rad/τ)"),
+                   system: str = "compass walker"):
+    """Fig. 5.8: the basin of the PD swing-leg controller for each gain K (blue, by
+    simulation), the actuated bound (black dashed) and the learned basin if given (red), on
+    the slice. ``data`` from ``jaxbasin.experiments.compass_walker.pd_basins``; ``learned``
+    a mask on the same slice; ``labels`` of the two slice axes. Returns the figure."""
     theta, dtheta = data["theta"], data["dtheta"]
     gains = sorted(data["basins"])
-    fig, axes = plt.subplots(1, len(gains), figsize=(4 * len(gains), 3.6), sharey=True)
-    for ax, k in zip(np.atleast_1d(axes), gains, strict=True):
-        ax.imshow(data["basins"][k].T, origin="lower", extent=_extent(theta, dtheta),
-                  aspect="auto", cmap="Blues", vmin=0, vmax=1.5)
-        ax.contour(theta, dtheta, data["bound"].T.astype(float), levels=[0.5], colors="k",
-                   linestyles="--")
+    fig, axes = plt.subplots(1, len(gains), figsize=(4 * len(gains), 4.0), sharey=True,
+                             squeeze=False)
+    two = ListedColormap([OUTSIDE_COLOUR, INSIDE_COLOUR])
+    handles = []
+    for i, (ax, k) in enumerate(zip(axes[0], gains, strict=True)):
+        ax.imshow(np.asarray(data["basins"][k], float).T, origin="lower",
+                  extent=_extent(theta, dtheta), aspect="auto", cmap=two, vmin=0, vmax=1,
+                  interpolation="nearest")
+        hs = [_edge(ax, theta, dtheta, data["bound"],
+                    "actuated bound (Wisse et al. 2005)", color="black", ls="--", lw=1.3)]
         if learned is not None:
-            ax.contour(theta, dtheta, learned.T.astype(float), levels=[0.5], colors="tab:red")
-        ax.set_title(f"PD swing leg, K = {k:g}", fontsize=9)
+            hs.append(_edge(ax, theta, dtheta, learned, "learned basin: max_a Q > eps",
+                            color="tab:red", lw=1.3))
+        if i == 0:
+            handles = [Patch(color=INSIDE_COLOUR, label="PD basin: the walker takes a step "
+                             "(simulated)"), *hs]
+        ax.set_title(f"{system}, PD swing leg, K = {k:g}", fontsize=9)
         ax.set_xlabel(labels[0])
-    np.atleast_1d(axes)[0].set_ylabel(labels[1])
-    fig.tight_layout()
+    axes[0][0].set_ylabel(labels[1])
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig
 
 
@@ -142,24 +240,27 @@ def save_experiment_figures(experiment, out_dir, figures=None) -> list[str]:
         paths = [save_figure(plot_basin(experiment), out_dir, "basin.png")]
     if len(experiment.result.curve):
         paths.append(save_figure(
-            plot_learning_curve(experiment.result.curve, experiment.setup.cfg.batch),
+            plot_learning_curve(experiment.result.curve, experiment.setup.cfg.batch,
+                                episodes=experiment.result.episodes,
+                                system=experiment.setup.name),
             out_dir, "learning_curve.png"))
     return paths
 
 
 def plot_sweep(curves: dict, system: str):
-    """IoU, precision and recall against cell size (log axis); ``curves`` from
-    ``jaxbasin.experiments.sweep.sweep_curves``."""
+    """IoU, precision and recall against cell size (log axis, finer to the right);
+    ``curves`` from ``jaxbasin.experiments.sweep.sweep_curves``. Returns the figure."""
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    for key, marker in (("iou", "o"), ("precision", "s"), ("recall", "^")):
-        ax.plot(curves["cell_size"], curves[key], marker=marker, label=key)
+    for key, marker, label in (("iou", "o", "IoU"), ("precision", "s", "precision"),
+                               ("recall", "^", "recall")):
+        ax.plot(curves["cell_size"], curves[key], marker=marker, label=label)
     ax.set_xscale("log")
     ax.invert_xaxis()
     ax.set_xlabel("cell size along the first axis (smaller →)")
     ax.set_ylabel("agreement with the reference")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(title="learned basin vs reference", fontsize=8, title_fontsize=8)
     ax.set_title(f"{system}: reconstructed basin vs cell size", fontsize=9)
     fig.tight_layout()
     return fig

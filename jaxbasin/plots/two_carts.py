@@ -41,10 +41,12 @@ def plot_phase_planes(data: dict) -> Figure:
     axes = fig.subplots(1, 2)
     for col in range(2):
         ax = axes[col]
-        ax.plot(data["q"][:, col], data["v"][:, col], lw=0.5)
+        ax.plot(data["q"][:, col], data["v"][:, col], lw=0.5, label=f"cart {col + 1}")
         ax.set_xlabel(_LABELS[0][col])
         ax.set_ylabel(_LABELS[1][col])
-    axes[0].axvline(0.0, color="k", lw=0.8)
+    axes[0].axvline(0.0, color="k", lw=0.8, label="wall: x1 = 0")
+    for ax in axes:
+        ax.legend(fontsize=8, loc="upper right")
     fig.suptitle("two carts, phase planes (thesis Fig. 2.9)")
     return fig
 

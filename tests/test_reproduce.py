@@ -1,0 +1,166 @@
+"""``jaxbasin reproduce``: the experiment registry, the runner and the report (report.md,
+self-contained report.html, reproduce.json), on the cheapest real experiment (the
+gridworld, checked against an independent value iteration) and on synthetic entries."""
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxbasin.cli import main
+from jaxbasin.experiments import reproduce as rp
+from jaxbasin.experiments.problem import names
+from jaxbasin.report import report_blocks, to_markdown, verdict
+
+
+def _value_iteration(rows, cols, goal, gamma, reward, sweeps=50):
+    """Optimal values of the gridworld (moves N/W/S/E, a move off the grid stays put,
+    arriving in the goal earns ``reward`` and ends the episode), by plain value iteration."""
+    v = np.zeros((rows, cols))
+    for _ in range(sweeps):
+        new = np.zeros_like(v)
+        for r in range(rows):
+            for c in range(cols):
+                if (r, c) == goal:
+                    continue
+                best = -np.inf
+                for dr, dc in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+                    n = (min(max(r + dr, 0), rows - 1), min(max(c + dc, 0), cols - 1))
+                    best = max(best, reward if n == goal else gamma * v[n])
+                new[r, c] = best
+        v = new
+    return v
+
+
+def _fake(key, checks, reason=None, fail=False):
+    """A synthetic entry writing one PNG (no JAX): the report machinery alone."""
+    def run(quick, out):
+        if fail:
+            raise RuntimeError("boom")
+        import matplotlib.pyplot as plt
+
+        from jaxbasin.plots import save_figure
+
+        fig = plt.figure(figsize=(1, 1))
+        path = save_figure(fig, out, "fake.png")
+        return rp.Outcome(f"{key} headline", {"value": 1.5 if quick else 3.0}, checks, reason,
+                          [path], {"quick": quick, "size": 7})
+    return rp.Reproduction(key, "Fig. 0.0", f"fake {key}", "§0", "a claim", f"jaxbasin {key}",
+                           run)
+
+
+@pytest.fixture
+def fakes():
+    added = [rp.register(_fake("fake-checked", [rp.at_least("score", 0.97, 0.95),
+                                                rp.within("error", 0.2, 0.0, 0.1)])),
+             rp.register(_fake("fake-reason", [], "nothing to compare with")),
+             rp.register(_fake("fake-silent", [])),
+             rp.register(_fake("fake-failing", [], "x", fail=True))]
+    yield added
+    for e in added:
+        rp.REPRODUCTIONS.pop(e.key)
+
+
+def test_check_helpers_judge_their_criteria():
+    assert rp.at_least("s", 0.95, 0.95).ok and not rp.at_least("s", 0.9499, 0.95).ok
+    assert rp.at_least("s", 0.9, 0.95).error == pytest.approx(0.1)
+    c = rp.within("h", 3.8281, 3.84, 0.039)
+    assert c.ok and c.error == pytest.approx(0.0119)
+    assert not rp.within("h", 3.7, 3.84, 0.039).ok
+    assert rp.within("h", None, 3.84, 0.039).ok is False  # not found: fails
+
+
+def test_registry_entries_are_complete_and_cover_the_systems():
+    entries = rp.reproductions()
+    keys = [e.key for e in entries]
+    assert {"gridworld", "cubic", "walker-passive", "walker-actuated", "bouncing-ball",
+            "multi-surface", "sweep-cubic", "sweep-walker", "two-carts"} <= set(keys)
+    for e in entries:
+        assert e.claim and e.section.startswith("§") and e.command.startswith("jaxbasin ")
+    # the systems of the thesis's experiments are exercised; systems added later without an
+    # entry are named in the report (``uncovered``, checked below)
+    covered = {s for e in entries for s in e.systems}
+    assert {"gridworld", "cubic", "compass-walker", "bouncing-ball", "multi-surface-ball",
+            "two-carts"} <= covered
+    assert [e.key for e in rp.reproductions(["cubic", "gridworld"])] == ["gridworld", "cubic"]
+    with pytest.raises(ValueError, match="unknown experiment.*nope.*known: gridworld"):
+        rp.reproductions(["nope"])
+
+
+def test_report_of_synthetic_entries(tmp_path, fakes, capsys):
+    out = tmp_path / "rep"
+    status = main(["reproduce", "--quick", "--jobs", "1", "--only",
+                   "fake-checked,fake-reason,fake-silent,fake-failing", "--out", str(out)])
+    assert status == 1  # two entries failed: the silent one and the failing one
+    record = json.loads((out / "reproduce.json").read_text())
+    by_key = {r["key"]: r for r in record["experiments"]}
+    assert list(by_key) == ["fake-checked", "fake-reason", "fake-silent", "fake-failing"]
+    assert by_key["fake-checked"]["settings"] == {"quick": True, "size": 7}
+    assert by_key["fake-checked"]["numbers"] == {"value": 1.5}
+    checks = by_key["fake-checked"]["checks"]
+    assert [c["ok"] for c in checks] == [True, False]
+    assert verdict(by_key["fake-checked"]) == "1 of 2 criteria met"
+    # an outcome with neither a comparison nor a reason is refused
+    assert by_key["fake-silent"]["status"] == "failed"
+    assert "no comparison with a ground truth" in by_key["fake-silent"]["error"]
+    assert by_key["fake-failing"]["error"] == "RuntimeError: boom"
+    md = (out / "report.md").read_text()
+    assert "nothing to compare with" in md and "FAILED: RuntimeError: boom" in md
+    html = (out / "report.html").read_text()
+    images = re.findall(r'<img alt="[^"]*" src="([^"]+)"', html)
+    assert len(images) == 2 and all(s.startswith("data:image/png;base64,") for s in images)
+    assert "fake.png" in md and (out / "fake-checked" / "fake.png").is_file()
+    err = capsys.readouterr().err
+    assert "[1/4] Fig. 0.0 fake-checked ..." in err and "[4/4]" in err
+
+
+def test_reproduce_gridworld_end_to_end(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["reproduce", "--quick", "--only", "gridworld", "--out", str(out)]) == 0
+    record = json.loads((out / "reproduce.json").read_text())
+    assert record["quick"] is True and record["machine"]["cores"] >= 1
+    covered = {s for e in rp.reproductions() for s in e.systems}
+    assert record["uncovered"] == [n for n in names() if n not in covered]
+    (r,) = record["experiments"]
+    assert r["status"] == "ok" and r["seconds"] > 0 and r["cpu_seconds"] > 0
+    # the settings that made it: those jaxbasin learn writes
+    summary = json.loads((out / "gridworld" / "summary.json").read_text())
+    assert r["settings"]["learning"] == summary["learning"]
+    assert r["settings"]["episodes"] == summary["episodes"] == 20_000
+    assert r["numbers"]["iou"] == summary["iou"]
+    # the reported value error against an independent value iteration on the saved table
+    q = np.load(out / "gridworld" / "q.npz")["q"][0].max(-1).reshape(5, 5)
+    lr = summary["learning"]
+    exact = _value_iteration(5, 5, (2, 2), lr["gamma"], lr["reward"])
+    free = np.ones((5, 5), bool)
+    free[2, 2] = False
+    err = np.abs(q - exact)[free].max()
+    assert r["numbers"]["max_q_error"] == pytest.approx(err, abs=1e-9)
+    assert err < 1e-3
+    assert all(c["ok"] for c in r["checks"] if c["ok"] is not None)
+    # report: every experiment row has a comparison or a stated reason; images embedded
+    md = (out / "report.md").read_text()
+    for path in re.findall(r"!\[[^]]*\]\(([^)]+)\)", md):
+        assert (out / path).is_file()
+    html = (out / "report.html").read_text()
+    assert html.count('src="data:image/png;base64,') == len(r["figures"]) == 2
+    assert "`jaxbasin learn gridworld`" in md
+    blocks = report_blocks(record)
+    assert to_markdown(blocks) == md
+    assert "[1/1] Fig. 4.4 gridworld" in capsys.readouterr().err
+
+
+def test_reproduce_errors(capsys, tmp_path):
+    assert main(["reproduce", "--only", "gridworld,bogus", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("jaxbasin: error: --only gridworld,bogus: unknown experiment(s) "
+                          "bogus; known: gridworld")
+    file = tmp_path / "f"
+    file.write_text("")
+    assert main(["reproduce", "--only", "gridworld", "--out", str(file)]) == 2
+    assert "is a file" in capsys.readouterr().err
+    assert main(["reproduce", "--list"]) == 0
+    listed = capsys.readouterr().out
+    assert "jaxbasin learn compass-walker" in listed and Path(str(tmp_path)).exists()
