@@ -39,6 +39,7 @@ from jaxbasin.cli_checks import (
 from jaxbasin.cli_connect import add_connect_parser
 from jaxbasin.cli_reproduce import add_reproduce_parser
 from jaxbasin.cli_simulate import add_simulate_parser
+from jaxbasin.cli_transitions import add_transitions_parser
 from jaxbasin.experiments import problem as registry
 from jaxbasin.systems import system_parameters
 
@@ -469,6 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_bench_parser(sub)
     add_connect_parser(sub)
+    add_transitions_parser(sub)
     add_reproduce_parser(sub)
     add_simulate_parser(sub)
     return parser
