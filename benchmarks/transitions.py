@@ -35,6 +35,12 @@ import numpy as np
 from jaxbasin.basins.basin import cells_at, compare_masks
 from jaxbasin.experiments.basins import run_experiment
 from jaxbasin.experiments.cubic import cubic_setup
+from jaxbasin.experiments.transitions import (
+    build_problem_table,
+    multi_surface_tables,
+    table_setup,
+    witnessed_basin,
+)
 from jaxbasin.transitions import (
     GridCells,
     basins,
@@ -43,12 +49,6 @@ from jaxbasin.transitions import (
     point_basins,
     point_keys,
     qtable_nbytes,
-)
-from jaxbasin.transitions.problems import (
-    build_problem_table,
-    multi_surface_tables,
-    table_setup,
-    witnessed_basin,
 )
 from jaxbasin.transitions.table import bitset_nbytes
 

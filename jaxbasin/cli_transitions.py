@@ -79,8 +79,8 @@ def add_transitions_parser(subparsers) -> None:
 
 def cmd_transitions(args) -> int:
     from jaxbasin.experiments import problem as registry
+    from jaxbasin.experiments.transitions import build_problem_table, table_setup
     from jaxbasin.transitions.io import save_table
-    from jaxbasin.transitions.problems import build_problem_table, table_setup
     from jaxbasin.transitions.table import bitset_nbytes, qtable_nbytes
 
     problem = registry.get(args.system, "q")
@@ -120,8 +120,8 @@ def _transitions_ball(args) -> int:
     connect verdict drawn from them in ``OUT/settings.json``. ``--grid N``: height cells
     (default 256)."""
     from jaxbasin.experiments.multi_surface import MultiSurfaceSetup, connect, parse_sequence
+    from jaxbasin.experiments.transitions import multi_surface_tables
     from jaxbasin.transitions.io import save_table
-    from jaxbasin.transitions.problems import multi_surface_tables
     from jaxbasin.transitions.reach import mtable_fixed_point
     from jaxbasin.transitions.table import bitset_nbytes
 

@@ -30,7 +30,7 @@ Where the sample points come from is a *cell geometry*: an object with ``n_unifo
 and ``outside(state)`` (whether a running state left the grid). ``GridCells`` serves every
 task with a ``grid`` over the state's first components and ``at(point)`` (``HybridTask``,
 ``DiscreteTask``, ``TimeSteppedTask``); a task with other cells supplies its own (the
-multi-surface ball's, ``jaxbasin.transitions.problems``).
+multi-surface ball's, ``jaxbasin.experiments.transitions``).
 """
 
 from __future__ import annotations
