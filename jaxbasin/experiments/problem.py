@@ -168,8 +168,9 @@ class Problem:
 
 #: The registered problems by name (built-in ones are registered on first use).
 PROBLEMS: dict[str, Problem] = {}
+# modules, in the order ``jaxbasin systems`` lists them
 _BUILTIN = ("gridworld", "cubic", "compass_walker", "bouncing_ball", "multi_surface",
-            "two_carts")  # modules, in the order ``jaxbasin systems`` lists them
+            "two_carts", "push_recovery", "compass_contact")
 _ORDER = ("gridworld", "cubic", "compass-walker", "bouncing-ball", "multi-surface-ball",
           "two-carts")
 
