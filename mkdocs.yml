@@ -17,6 +17,9 @@ nav:
   - Multi-surface ball: multi_surface_ball.md
   - Time-stepping: timestepping.md
   - Transition tables: transitions.md
+  - Three-contact compass walker: compass_contact.md
+  - Multilink walkers: multilink.md
+  - Balance as contact modes: balance.md
   - API reference:
       - api/index.md
       - Systems: api/systems.md
@@ -29,6 +32,7 @@ nav:
       - Baselines: api/baselines.md
       - Mechanics: api/mechanics.md
       - Transitions: api/transitions.md
+      - Balance: api/balance.md
       - Top-level modules: api/toplevel.md
 validation:
   omitted_files: info  # a page not in the nav is still built and linked to

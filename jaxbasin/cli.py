@@ -21,6 +21,7 @@ import sys
 import numpy as np
 
 from jaxbasin import checkpoint
+from jaxbasin.cli_balance import add_balance_parser
 from jaxbasin.cli_bench import add_bench_parser
 from jaxbasin.cli_checks import (
     INT32_MAX,
@@ -470,6 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_bench_parser(sub)
     add_connect_parser(sub)
+    add_balance_parser(sub)
     add_transitions_parser(sub)
     add_reproduce_parser(sub)
     add_simulate_parser(sub)
