@@ -76,14 +76,15 @@ def test_registry_entries_are_complete_and_cover_the_systems():
     entries = rp.reproductions()
     keys = [e.key for e in entries]
     assert {"gridworld", "cubic", "walker-passive", "walker-actuated", "bouncing-ball",
-            "multi-surface", "sweep-cubic", "sweep-walker", "two-carts"} <= set(keys)
+            "multi-surface", "sweep-cubic", "sweep-walker", "two-carts", "transitions",
+            "compass-contact", "push-recovery", "balance"} <= set(keys)
     for e in entries:
         assert e.claim and e.section.startswith("§") and e.command.startswith("jaxbasin ")
     # the systems of the thesis's experiments are exercised; systems added later without an
     # entry are named in the report (``uncovered``, checked below)
     covered = {s for e in entries for s in e.systems}
     assert {"gridworld", "cubic", "compass-walker", "bouncing-ball", "multi-surface-ball",
-            "two-carts"} <= covered
+            "two-carts", "four-link", "compass-contact"} <= covered
     assert [e.key for e in rp.reproductions(["cubic", "gridworld"])] == ["gridworld", "cubic"]
     with pytest.raises(ValueError, match="unknown experiment.*nope.*known: gridworld"):
         rp.reproductions(["nope"])
@@ -164,3 +165,40 @@ def test_reproduce_errors(capsys, tmp_path):
     assert main(["reproduce", "--list"]) == 0
     listed = capsys.readouterr().out
     assert "jaxbasin learn compass-walker" in listed and Path(str(tmp_path)).exists()
+
+
+def test_left_out_entries_are_named_with_their_command(tmp_path, fakes):
+    """A full-size-only entry is left out at --quick and an opt-in one from every run; the
+    report names both as left out, with the command that runs them; --only runs them."""
+    slow = rp.register(rp.replace_fields(_fake("fake-slow", [rp.at_least("s", 1.0, 0.5)]),
+                                         full_only="too slow for --quick"))
+    rare = rp.register(rp.replace_fields(_fake("fake-rare", [rp.at_least("s", 1.0, 0.5)]),
+                                         opt_in="longer than all the rest"))
+    try:
+        keep = {k: e for k, e in rp.REPRODUCTIONS.items()
+                if k in ("fake-checked", "fake-slow", "fake-rare")}
+        others = dict(rp.REPRODUCTIONS)
+        rp.REPRODUCTIONS.clear()
+        rp.REPRODUCTIONS.update(keep)
+        try:
+            quick = rp.reproduce(tmp_path / "q", quick=True)
+            full = rp.reproduce(tmp_path / "f", quick=False)
+            named = rp.reproduce(tmp_path / "n", quick=True, only=["fake-slow", "fake-rare"])
+        finally:
+            rp.REPRODUCTIONS.clear()
+            rp.REPRODUCTIONS.update(others)
+    finally:
+        rp.REPRODUCTIONS.pop(slow.key)
+        rp.REPRODUCTIONS.pop(rare.key)
+    assert [r["key"] for r in quick["experiments"]] == ["fake-checked"]
+    assert quick["left_out"] == ["fake-slow", "fake-rare"]
+    assert [r["key"] for r in full["experiments"]] == ["fake-checked", "fake-slow"]
+    assert full["left_out"] == ["fake-rare"]
+    assert [r["key"] for r in named["experiments"]] == ["fake-slow", "fake-rare"]
+    assert named["left_out"] == []
+    md = to_markdown(report_blocks(quick | {"command_line": "jaxbasin reproduce --quick"}))
+    notes = md.split("## Not reproduced")[1]
+    assert "`fake-slow`" in notes and "left out at --quick: too slow for --quick" in notes
+    assert "`jaxbasin reproduce --only fake-slow`" in notes and "`jaxbasin fake-slow`" in notes
+    assert "opt-in" in notes and "`jaxbasin reproduce --only fake-rare`" in notes
+    assert "fake-slow" not in to_markdown(report_blocks(full)).split("## Not reproduced")[1]

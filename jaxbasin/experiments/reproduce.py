@@ -16,7 +16,14 @@ order; ``reproduce(out, only=[keys])`` runs a subset.
 
 The entries call the functions the other commands call (``Problem.make_setup``,
 ``run_experiment``, ``write_outputs``, ``sweep``, ``run_connect``, the two carts'
-``thesis_figures_data`` and ``convergence_study``), never copies of them.
+``thesis_figures_data`` and ``convergence_study``, ``build_problem_table`` and
+``point_basins``, ``map_convergence`` and ``find_contact_gait``, ``learn_push_basin``,
+``run_balance_cli``), never copies of them.
+
+An entry may be left out of a run: ``full_only`` (a reason) leaves it out at ``--quick``,
+``opt_in`` out of every run unless ``--only`` names it (``balance``, longer than the rest of
+a full run together); the report lists each left-out entry under "Not reproduced" with the
+reason and the command that runs it.
 """
 
 from __future__ import annotations
@@ -77,7 +84,13 @@ class Reproduction:
     "Fig. 5.3a/b"; title: what it is; section: the thesis section; claim: the thesis's claim
     (quoted or paraphrased); command: the command that reruns it at full size;
     run(quick, out) -> Outcome; quick: what ``--quick`` changes (empty: nothing); systems:
-    the registered problems it exercises (the report names those no entry covers)."""
+    the registered problems it exercises (the report names those no entry covers);
+    full_only: why ``--quick`` leaves it out (empty: it runs at --quick); opt_in: why only
+    ``--only KEY`` runs it (empty: every run does). A left-out entry is named in the
+    report's "Not reproduced" list with the reason and its command; naming it in ``only``
+    runs it (at full size: it has no quick size). quick_seconds: roughly what it takes at
+    ``--quick`` on 2 cores; with several jobs the longest start first, so that no long
+    entry starts last (the report keeps the registration order)."""
 
     key: str
     figure: str
@@ -88,10 +101,20 @@ class Reproduction:
     run: Callable[[bool, Path], Outcome]
     quick: str = ""
     systems: tuple[str, ...] = ()
+    full_only: str = ""
+    opt_in: str = ""
+    quick_seconds: float = 0.0
 
     def __post_init__(self):
         if not self.key or " " in self.key or "," in self.key:
             raise ValueError(f"key must be a word without commas, got {self.key!r}")
+
+
+def replace_fields(entry: Reproduction, **changes) -> Reproduction:
+    """A copy of ``entry`` with ``changes`` (e.g. ``full_only="..."``)."""
+    import dataclasses
+
+    return dataclasses.replace(entry, **changes)
 
 
 #: The registered entries by key, in registration order.
@@ -500,6 +523,199 @@ def _two_carts(quick: bool, out: Path) -> Outcome:
          "convergence_t_final": t_conv, "convergence_dtype": "float64"})
 
 
+def _bracket_scores(mask, reference) -> dict:
+    from jaxbasin.basins.basin import compare_masks
+
+    c = compare_masks(mask, reference)
+    return {"precision": c.precision, "recall": c.recall, "iou": c.iou,
+            "points": int(np.sum(mask))}
+
+
+def _transitions(quick: bool, out: Path) -> Outcome:
+    """What ``jaxbasin transitions SYSTEM`` builds and ``jaxbasin basin`` reads (the point
+    read-out: each slice point's first decision exact): the cubic's bracket against the
+    closed form, and at full size the compass walker's against the actuated bound."""
+    from jaxbasin.experiments.transitions import build_problem_table, table_setup
+    from jaxbasin.plots.transitions import plot_bracket
+    from jaxbasin.transitions import point_basins
+
+    runs = [("cubic", None, 4)]
+    if not quick:
+        runs.append(("compass-walker", None, 8))
+    checks, numbers, figures, settings = [], {}, [], {}
+    for system, grid, k in runs:
+        ts = table_setup(system, grid)
+        table, readout = build_problem_table(ts, k)
+        b = point_basins(table, readout["point_keys"], horizon=ts.horizon,
+                         point_cells=readout["slice_cells"])
+        ref = ts.reference.ravel()
+        opt, pes = _bracket_scores(b.optimistic, ref), _bracket_scores(b.pessimistic, ref)
+        shape = ts.task.grid.shape
+        name = f"{system} {'x'.join(map(str, shape))}, K = {k}"
+        # cubic (no time limit): both sides exact up to the samples' reach inside a cell;
+        # walker: the thesis grid's 4-D cells are not Markov states (docs/transitions.md)
+        bound = 0.999 if system == "cubic" else 0.98
+        checks += [at_least(f"{name}: precision of the pessimistic basin vs "
+                            f"{ts.reference_name}", pes["precision"], bound),
+                   at_least(f"{name}: recall of the optimistic basin vs {ts.reference_name}",
+                            opt["recall"], bound),
+                   Check(f"{name}: coverage (recall) of the pessimistic basin", pes["recall"],
+                         1.0, "", 1.0 - pes["recall"]),
+                   Check(f"{name}: precision of the optimistic basin", opt["precision"], 1.0,
+                         "", 1.0 - opt["precision"])]
+        numbers[system] = {"optimistic": opt, "pessimistic": pes,
+                           "build_seconds": table.seconds, "query_seconds": b.seconds,
+                           "successors": int(table.keys.size), "table_bytes": table.nbytes}
+        settings[system] = {"grid": list(shape), "samples": k, "hold": ts.hold,
+                            "horizon": ts.horizon, "seed": 0,
+                            "outer": ts.extras["outer"], "reference": ts.reference_name}
+        axes = list(ts.axes)
+        sl = tuple(len(ts.axes[a]) for a in axes)
+        arrays = {**ts.axes, "mask": b.optimistic.reshape(sl),
+                  "lower": b.pessimistic.reshape(sl)}
+        fig = plot_bracket(arrays, axes, ts.reference.reshape(sl),
+                           [ts.labels[a] for a in axes],
+                           title=f"{name}: optimistic and pessimistic basins\n(point read-out;"
+                                 f" shaded: {ts.reference_name})")
+        figures.append(_save(fig, out, f"bracket_{system}.png"))
+        del table
+    head = "; ".join(
+        f"{s}: pessimistic P {v['pessimistic']['precision']:.4f} (covers "
+        f"{v['pessimistic']['recall']:.3f}), optimistic R {v['optimistic']['recall']:.4f}"
+        for s, v in numbers.items())
+    return Outcome(head, numbers, checks, None, figures, settings,
+                   "The pessimistic basin (every sampled point of a cell leads on) lies "
+                   "inside the true basin up to sampling; the optimistic one (some point "
+                   "does) contains it. Their gap is the cells' resolution: it shrinks with "
+                   "the grid and grows with K (benchmarks/RESULTS.md, transition tables).")
+
+
+def _compass_contact(quick: bool, out: Path) -> Outcome:
+    """The three-contact walker's step map against the ODE walker's over dt, and its
+    period-one gait against the ODE gait (``benchmarks/compass_contact.py`` items 1-2)."""
+    import jax
+
+    from jaxbasin.experiments.compass_contact import find_contact_gait, map_convergence
+    from jaxbasin.experiments.gait import find_period_one_gait
+    from jaxbasin.plots.compass_contact import plot_map_convergence
+    from jaxbasin.systems.compass_walker import CompassWalker
+
+    points, dts = (6, (4e-3, 2e-3)) if quick else (16, (4e-3, 2e-3, 1e-3))
+    rng = np.random.default_rng(0)  # the benchmark's start points
+    theta = rng.uniform(0.12, 0.3, points)
+    dtheta = -theta * rng.uniform(0.85, 1.15, points)
+    conv = map_convergence(theta, dtheta, dts=dts)
+    figures = [_save(plot_map_convergence(conv), out, "step_map.png")]
+    with jax.enable_x64(True):
+        ode = find_period_one_gait(CompassWalker(torques=(0.0,)), h=1e-3, tol=1e-12)
+    gait = find_contact_gait(guess=(ode.theta, ode.dtheta))
+    diff = {"theta": gait["theta"] - ode.theta, "dtheta": gait["dtheta"] - ode.dtheta,
+            "period": gait["period"] - ode.period}
+    checks = [within(f"step-map error |Δθ| + |Δθ'| vs the ODE walker at dt = {dt:g} τ",
+                     float(e), 0.0, 5.0 * dt, "5·dt") for dt, e in zip(dts, conv["error"],
+                                                                     strict=True)]
+    checks += [Check("fitted order of the step-map error (log-log slope over dt)",
+                     conv["slope"], 1.0, "in (0.7, 1.4): first order", None,
+                     bool(0.7 < conv["slope"] < 1.4)),
+               at_least("points with the same outcome (strike or not) as the ODE walker, "
+                        "finest dt", float(conv["agree"][-1]), 1.0),
+               within("period-one gait θ vs the ODE gait (rad)", gait["theta"], ode.theta,
+                      1e-2),
+               within("period-one gait θ' vs the ODE gait (rad/τ)", gait["dtheta"],
+                      ode.dtheta, 1e-2)]
+    numbers = {"dt": conv["dt"].tolist(), "max_error": conv["error"].tolist(),
+               "mean_error": conv["mean_error"].tolist(),
+               "period_error": conv["period_error"].tolist(), "slope": conv["slope"],
+               "agree": conv["agree"].tolist(),
+               "gait": {"contact": [gait["theta"], gait["dtheta"], gait["period"]],
+                        "ode": [ode.theta, ode.dtheta, ode.period], "difference": diff,
+                        "iterations": gait["iterations"], "last_change": gait["change"]}}
+    return Outcome(
+        "step-map error " + " → ".join(f"{e:.2e}" for e in conv["error"]) + " at dt = "
+        + ", ".join(f"{d:g}" for d in dts) + f" τ (order {conv['slope']:.2f}); gait "
+        f"Δθ {diff['theta']:+.1e}, Δθ' {diff['dtheta']:+.1e}, Δperiod {diff['period']:+.1e} τ",
+        numbers, checks,
+        "Learning the one-step basin of the three-contact walker (benchmarks/"
+        "compass_contact.py item 3, minutes of learning) is not run here; its reference is the "
+        "actuated bound (benchmarks/RESULTS.md).", figures,
+        {"points": points, "dts": list(dts), "seed": 0, "dtype": "float64",
+         "gait_dt": 1e-3, "ode_h": 1e-3})
+
+
+def _push_recovery(quick: bool, out: Path) -> Outcome:
+    """``benchmarks/push_recovery.py`` at its defaults (2048 episodes, batch 512, 8 random
+    sequences per push): max-Q and verified read-outs against the simulation search."""
+    from jaxbasin.experiments.push_recovery import learn_push_basin
+    from jaxbasin.plots.multilink import plot_push_basin
+
+    res = learn_push_basin(episodes=2048, batch=512, n_random=8)
+    val = res["validation"]
+    figures = [_save(plot_push_basin(val), out, "push_recovery_basin.png")]
+    checks = [Check("max Q > eps: precision vs pushes recovered in simulation",
+                    val["precision"], 1.0, "", 1.0 - val["precision"]),
+              at_least("max Q > eps: recall vs pushes recovered in simulation",
+                       val["recall"], 0.95),
+              at_least("verified read-out: precision vs pushes recovered in simulation",
+                       val["verified_precision"], 0.85),
+              Check("verified read-out: recall", val["verified_recall"], 1.0, "",
+                    1.0 - val["verified_recall"])]
+    numbers = {k: val[k] for k in ("precision", "recall", "iou", "verified_precision",
+                                   "verified_recall", "verified_iou", "unsolved",
+                                   "rollouts", "seconds")}
+    numbers |= {"learned_cells": int(val["learned"].sum()),
+                "reference_cells": int(val["reference"].sum()),
+                "verified_cells": int(val["verified"].sum()),
+                "verified_outside_reference": int((val["verified"] & ~val["reference"]).sum()),
+                "episodes": res["episodes"], "learn_seconds": res["seconds"],
+                "compile_seconds": res["compile_seconds"]}
+    return Outcome(
+        f"max Q > eps: precision {val['precision']:.3f}, recall {val['recall']:.3f}; verified: "
+        f"precision {val['verified_precision']:.3f}, recall {val['verified_recall']:.3f} "
+        f"({int(val['reference'].sum())} of {val['reference'].size} pushes recovered in "
+        "simulation)", numbers, checks, None, figures,
+        {"episodes": res["episodes"], "batch": res["batch"], "counts": list(res["counts"]),
+         "eps": res["eps"], "n_random": 8, "seed": 0, **res["settings"]},
+        "The reference is a search (greedy, constant and random torque sequences per push), "
+        "a lower bound of the true basin: verified pushes outside it have witness "
+        "trajectories and are the search's misses, which is why the verified precision is "
+        "below 1 (8 such cells in benchmarks/RESULTS.md). max Q > eps over-states the basin: "
+        "lean and hip velocity do not determine the 14-D state, so cells are credited by "
+        "episodes that merely cross them (docs/multilink.md).")
+
+
+def _balance(quick: bool, out: Path) -> Outcome:
+    """``jaxbasin balance compass-contact`` at its defaults (``run_balance_cli``): each
+    configuration sequence's answer (Algorithm 6.1) with its simulation evidence."""
+    import argparse
+
+    from jaxbasin.cli_balance import add_balance_parser, run_balance_cli
+
+    parser = argparse.ArgumentParser()
+    add_balance_parser(parser.add_subparsers())
+    res = run_balance_cli(parser.parse_args(["balance", "compass-contact", "--out",
+                                             str(out)]))
+    checks, numbers = [], {}
+    for seq in res["sequences"]:
+        ev = seq["evidence"]
+        numbers[seq["name"]] = {"sequence": seq["sequence"], "possible": seq["possible"],
+                                "cells": len(seq["cells"]), "evidence": ev}
+        for side in ("possible", "impossible"):
+            n, hit = ev.get(f"checked_{side}", 0), ev.get(f"realised_{side}", 0)
+            if n:
+                checks.append(Check(f"{seq['name']} ({seq['sequence']}): states the tables "
+                                    f"call {side} realised in simulation", hit / n,
+                                    1.0 if side == "possible" else 0.0,
+                                    "", None))
+    return Outcome(
+        "; ".join(f"{k}: {'possible' if v['possible'] else 'impossible'} from {v['cells']} "
+                  "cells" for k, v in numbers.items()), numbers, checks,
+        "No closed-form or exhaustive reference exists for the walker's contact-mode "
+        "basins: the evidence is a bounded simulation search from sampled states "
+        "(docs/balance.md), so a state it does not realise is not proven impossible.",
+        [str(f) for f in res["figures"]], {"system": res["system"], "command":
+                                           "jaxbasin balance compass-contact"})
+
+
 register(Reproduction(
     "gridworld", "Fig. 4.4", "gridworld: Q-table after learning", "§4.4",
     "After learning, max_a Q falls off with the distance to the goal (Fig. 4.4a: the reward "
@@ -529,7 +745,8 @@ register(Reproduction(
     "larger part of the maximally obtainable region of attraction, especially for small "
     "gains\" than PD control (Fig. 5.8).", "jaxbasin learn compass-walker", _walker_actuated,
     "1.25·10^6 episodes instead of 5·10^6 (19 rounds of 65536; the 24-cell grid gives the "
-    "same IoU with 1.26·10^6, benchmarks/RESULTS.md)", ("compass-walker",)))
+    "same IoU with 1.26·10^6, benchmarks/RESULTS.md)", ("compass-walker",),
+    quick_seconds=49.0))
 register(Reproduction(
     "bouncing-ball", "Fig. 6.5",
     "bouncing ball: basin B of the goal G for ε <, =, > 1 (jaxbasin connect draws it too)",
@@ -548,7 +765,7 @@ register(Reproduction(
     "--cyclic --restitution-law height", _connect,
     "M-tables learned with closed-form apex-to-apex flights (--transition closed-form) "
     "instead of the integrator's (the switch-basin figure still simulates)",
-    ("multi-surface-ball",)))
+    ("multi-surface-ball",), quick_seconds=45.0))
 register(Reproduction(
     "sweep-cubic", "§7.2 (sweep)", "cubic system: basin against cell size", "§7.2",
     "Open question: \"in the limit of infinitely fine discretization the region of "
@@ -561,7 +778,7 @@ register(Reproduction(
     "Open question (as for the cubic sweep): does the reconstructed basin converge to the "
     "true one as cells shrink?", "jaxbasin sweep compass-walker",
     _sweep("compass-walker", (12, 24), 1000), "grids 12, 24 instead of 12, 24, 36, 48",
-    ("compass-walker",)))
+    ("compass-walker",), quick_seconds=35.0))
 register(Reproduction(
     "two-carts", "Fig. 2.8–2.10", "two carts and a wall: Moreau time-stepping", "§2.4.1",
     "Time-stepping shows \"the jumps in the velocity x1' when the first cart impacts the "
@@ -570,6 +787,46 @@ register(Reproduction(
     "jaxbasin simulate two-carts --convergence", _two_carts,
     "15 s instead of the thesis's 60 s; convergence at dt = 4, 2, 1 ms (not 0.5)", ("two-carts",)))
 
+register(Reproduction(
+    "transitions", "§7.2 (causal dynamics)",
+    "transition tables: the basin bracketed from both sides", "§7.2",
+    "Open question: learn the causal dynamics (which cell follows which under each action) "
+    "once and answer basin questions from it without new simulation; the table's "
+    "pessimistic basin (every sampled point leads on) should lie inside the true basin and "
+    "its optimistic one (some point does) contain it.",
+    "jaxbasin transitions cubic --out runs/tr-cubic && jaxbasin basin --from runs/tr-cubic "
+    "&& jaxbasin transitions compass-walker --samples 8 --out runs/tr-walker && jaxbasin "
+    "basin --from runs/tr-walker", _transitions,
+    "the cubic alone (40 x 40 grid, K = 4, about 15 s); full size adds the compass "
+    "walker on the thesis grid at K = 8 (about 1–3 min)", ("cubic", "compass-walker")))
+register(Reproduction(
+    "compass-contact", "§2.4.1, Fig. 6.14",
+    "three-contact compass walker (Moreau time-stepping) vs the ODE walker", "§2.4.1, §6.3",
+    "Time-stepping handles the walker's contacts (stance foot, swing foot, hip; Fig. 6.14) "
+    "without event location, at first order in dt (§2.4.1); its step map and period-one "
+    "gait should converge to the event-driven walker's (§5.2).",
+    "jaxbasin reproduce --only compass-contact (benchmarks/compass_contact.py adds dt = "
+    "5·10^-4 τ and the learning)", _compass_contact,
+    "6 start points at dt = 4, 2 ·10^-3 τ instead of 16 at 4, 2, 1 ·10^-3 τ (the gait is "
+    "found at dt = 10^-3 either way)", ("compass-contact",), quick_seconds=55.0))
+register(Reproduction(
+    "push-recovery", "§5.1 (push recovery)", "four-link walker: push-recovery basin",
+    "§5.1, §2.4",
+    "Thesis §5.1's basin read-out (max_a Q > eps, Conjecture 5.1) on a multibody walker: "
+    "which pushes (torso lean, hip velocity) the four-link walker on Moreau time-stepping "
+    "recovers from, against a direct simulation search.",
+    "jaxbasin reproduce --only push-recovery (benchmarks/push_recovery.py: the same run "
+    "with its markdown section)", _push_recovery, systems=("four-link",),
+    full_only="about 3 min of learning and validation rollouts on 2 cores"))
+register(Reproduction(
+    "balance", "§6.3 (Fig. 6.14–6.16)", "balance as contact modes: the compass walker",
+    "§6.3",
+    "Balance as sequences of contact configurations: one M-table per transition between "
+    "non-fall configurations, connected with Algorithms 6.1/6.2, answers whether a "
+    "configuration sequence (step, run, backward step, standing) is possible and from "
+    "where.", "jaxbasin balance compass-contact", _balance, systems=("compass-contact",),
+    opt_in="about 7 min or more on 2 cores (16 subtasks learned and each answer checked by "
+           "simulation), longer than the rest of a full run"))
 
 #: Figures of the thesis's experiments that no entry draws, and why.
 NOT_REPRODUCED = (
@@ -661,7 +918,8 @@ def _run_pooled(entries, out, quick, jobs, on_event):
 
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_worker_init, initargs=(sorted(registry._LOADED),))
-    todo, running = list(enumerate(entries)), {}
+    todo = sorted(enumerate(entries), key=lambda ie: -ie[1].quick_seconds)
+    running = {}
     try:
         while todo or running:
             while todo and len(running) < jobs:
@@ -681,7 +939,10 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1)
     (plain data, what ``reproduce.json`` holds): ``quick``, ``jobs``, ``machine``,
     ``seconds`` (wall clock), ``cpu_seconds`` (summed over the experiments' processes),
     ``experiments`` (one ``run_one`` record each, in registration order), ``uncovered``
-    (registered systems no entry exercises) and ``not_reproduced``.
+    (registered systems no entry exercises), ``left_out`` (keys of the entries this run
+    leaves out: ``opt_in`` ones, and ``full_only`` ones at ``quick``; ``only`` naming them
+    runs them) and ``not_reproduced`` (those entries with their reason and command, then
+    ``NOT_REPRODUCED``).
 
     ``jobs`` > 1 runs that many experiments at once in worker processes (entries must then
     be registered at import of a module or problem file, not only in this process);
@@ -691,6 +952,9 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1)
     from jaxbasin.experiments.problem import names
 
     entries = reproductions(only)
+    left_out = [] if only is not None else [e for e in entries
+                                            if e.opt_in or (quick and e.full_only)]
+    entries = [e for e in entries if e not in left_out]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -722,9 +986,26 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1)
                                      else 0.0),
             "interrupted": interrupted, "experiments": ordered,
             "uncovered": [n for n in names() if n not in covered],
-            "not_reproduced": [list(x) for x in NOT_REPRODUCED]}
+            "left_out": [e.key for e in left_out],
+            "not_reproduced": [list(x) for x in left_out_notes(left_out, quick)]
+            + [list(x) for x in NOT_REPRODUCED]}
+
+
+def left_out_notes(entries, quick: bool) -> list[tuple[str, str]]:
+    """(figure, why) of the entries a run leaves out: opt-in ones, and full-size-only ones
+    at ``--quick``; each names the command that runs it."""
+    notes = []
+    for e in entries:
+        why = e.opt_in or (e.full_only if quick else "")
+        kind = "opt-in, left out of every run unless named" if e.opt_in else \
+            "left out at --quick"
+        notes.append((f"{e.figure} (`{e.key}`, {e.title})",
+                      f"{kind}: {why}. `jaxbasin reproduce --only {e.key}` runs it "
+                      f"(the experiment alone: `{e.command}`)"))
+    return notes
 
 
 __all__ = ["NOT_REPRODUCED", "Check", "Outcome", "REPRODUCTIONS", "Reproduction", "at_least",
-           "basin_checks", "learn_run", "machine", "register", "reproduce", "reproductions",
-           "run_one", "within"]
+           "basin_checks", "learn_run", "left_out_notes", "machine", "register",
+           "replace_fields", "reproduce",
+           "reproductions", "run_one", "within"]
