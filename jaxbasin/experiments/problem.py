@@ -175,15 +175,22 @@ _ORDER = ("gridworld", "cubic", "compass-walker", "bouncing-ball", "multi-surfac
           "two-carts")
 
 
+def add_unique(registry: dict, name: str, item, kind: type, replace: bool = False):
+    """``registry[name] = item`` unless another item holds the name (``replace`` redefines
+    it); ``item`` must be a ``kind``. Returns ``item``. The problem registry and
+    ``jaxbasin reproduce``'s share it."""
+    if not isinstance(item, kind):
+        raise ValueError(f"register takes a {kind.__name__}, got {type(item).__name__}")
+    if name in registry and not replace and registry[name] is not item:
+        raise ValueError(f"a {kind.__name__.lower()} named {name!r} is already registered "
+                         "(register(..., replace=True) redefines it)")
+    registry[name] = item
+    return item
+
+
 def register(problem: Problem, replace: bool = False) -> Problem:
     """Add ``problem`` to the registry (``replace`` to redefine a name); returns it."""
-    if not isinstance(problem, Problem):
-        raise ValueError(f"register takes a Problem, got {type(problem).__name__}")
-    if problem.name in PROBLEMS and not replace and PROBLEMS[problem.name] is not problem:
-        raise ValueError(f"a problem named {problem.name!r} is already registered "
-                         "(register(..., replace=True) redefines it)")
-    PROBLEMS[problem.name] = problem
-    return problem
+    return add_unique(PROBLEMS, getattr(problem, "name", None), problem, Problem, replace)
 
 
 def _load_builtins() -> None:

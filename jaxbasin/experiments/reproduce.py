@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from jaxbasin.experiments.problem import add_unique
+
 
 @dataclass(frozen=True)
 class Check:
@@ -123,13 +125,7 @@ REPRODUCTIONS: dict[str, Reproduction] = {}
 
 def register(entry: Reproduction, replace: bool = False) -> Reproduction:
     """Add ``entry`` (``replace`` to redefine a key); returns it."""
-    if not isinstance(entry, Reproduction):
-        raise ValueError(f"register takes a Reproduction, got {type(entry).__name__}")
-    if entry.key in REPRODUCTIONS and not replace and REPRODUCTIONS[entry.key] is not entry:
-        raise ValueError(f"a reproduction named {entry.key!r} is already registered "
-                         "(register(..., replace=True) redefines it)")
-    REPRODUCTIONS[entry.key] = entry
-    return entry
+    return add_unique(REPRODUCTIONS, getattr(entry, "key", None), entry, Reproduction, replace)
 
 
 def reproductions(only=None) -> list[Reproduction]:
