@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/push_recovery")
     ap.add_argument("--tolerance", type=float, default=None,
-                    help="contact residual accepted (m/s); default PUSH_TOLERANCE (1e-3)")
+                    help="contact residual accepted (m/s); default PUSH_TOLERANCE (1e-5)")
     args = ap.parse_args()
 
     from jaxbasin.experiments import push_recovery as pr

@@ -245,7 +245,7 @@ def test_lying_flat_converges_with_six_closed_contacts():
 
 
 def test_seven_link_stands_on_four_sole_contacts():
-    """Heel and toe of both feet closed, 200 sweeps (``walker_settings``): converged every
+    """Heel and toe of both feet closed, 300 sweeps (``walker_settings``): converged every
     step, no drift after settling, inside the friction cone."""
     w = SevenLinkWalker(fall_contacts=False)
     q = w.stance_q(jnp.float32)

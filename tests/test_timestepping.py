@@ -1,7 +1,9 @@
 """Moreau midpoint time-stepping and its prox solver (thesis §2.4.1, §2.2.2-2.2.3) against
 analytic solutions: resting contact, Coulomb stick and slip, impacts with e_N = 0 and 1, an
-unsolved contact problem, and the NumPy twin of the benchmark."""
+unsolved contact problem, the contact-by-contact solve against an enumeration of contact
+modes, and the NumPy twin of the benchmark."""
 
+import itertools
 
 import jax
 import jax.numpy as jnp
@@ -233,3 +235,121 @@ def test_numpy_twin_matches_jax_stepper():
     q, v, impulse = twin.run(q0.astype(np.float64), v0.astype(np.float64), 400)
     np.testing.assert_allclose(final.q, q, atol=2e-5)
     np.testing.assert_allclose(final.v, v, atol=2e-4)
+
+
+# -- the contact-by-contact solve ----------------------------------------------------------
+
+def exact_frictional_impulses(g, c, mu):
+    """Every solution of the planar frictional contact problem ``ξ = G Λ + c`` (ordering
+    ``[N_0.., T_0..]``), by enumerating each contact's mode (open, stick, slide ±) and
+    solving the linear equations of the combination with NumPy: the reference."""
+    nc = len(mu)
+    solutions = []
+    for modes in itertools.product(range(4), repeat=nc):
+        a, b = [], []
+        for i, mode in enumerate(modes):
+            n_row, t_row = i, nc + i
+            if mode == 0:  # open: Λ_N = Λ_T = 0
+                a += [np.eye(2 * nc)[n_row], np.eye(2 * nc)[t_row]]
+                b += [0.0, 0.0]
+            elif mode == 1:  # stick: ξ_N = ξ_T = 0
+                a += [g[n_row], g[t_row]]
+                b += [-c[n_row], -c[t_row]]
+            else:  # slide: ξ_N = 0, Λ_T = s μ Λ_N
+                s = 1.0 if mode == 2 else -1.0
+                row = np.eye(2 * nc)[t_row] - s * mu[i] * np.eye(2 * nc)[n_row]
+                a += [g[n_row], row]
+                b += [-c[n_row], 0.0]
+        try:
+            lam = np.linalg.solve(np.array(a), np.array(b))
+        except np.linalg.LinAlgError:
+            continue
+        if prox_residual(g, c, mu, lam) < 1e-9:
+            solutions.append(lam)
+    return solutions
+
+
+def prox_residual(g, c, mu, lam):
+    """max over rows of ``|Λ - prox(Λ - ξ / G_ii)| G_ii`` (velocity units), NumPy."""
+    nc = len(mu)
+    xi = g @ lam + c
+    d = np.diag(g)
+    ln, lt = lam[:nc], lam[nc:]
+    rn = np.abs(ln - np.maximum(ln - xi[:nc] / d[:nc], 0.0)) * d[:nc]
+    rt = np.abs(lt - np.clip(lt - xi[nc:] / d[nc:], -mu * ln, mu * ln)) * d[nc:]
+    return max(rn.max(), rt.max())
+
+
+def test_one_contact_solve_is_exact(x64):
+    """``coulomb_contact_solve`` on 2000 random positive definite blocks, offsets and μ
+    (open, sticking and both sliding modes all occur): the prox equations hold to rounding
+    and the impulses equal the enumerated reference, which is unique here."""
+    from jaxbasin.mechanics.contacts import coulomb_contact_solve
+
+    rng = np.random.default_rng(3)
+    n = 2000
+    w = rng.normal(size=(n, 3, 2))  # W (n_dof = 3, N and T) of one contact
+    mass = rng.uniform(0.2, 5.0, size=(n, 3))
+    g = np.einsum("kia,ki,kib->kab", w, 1.0 / mass, w)
+    c = rng.normal(size=(n, 2))
+    mu = rng.uniform(0.0, 2.0, size=n)
+    ln, lt = coulomb_contact_solve(g[:, 0, 0], g[:, 0, 1], g[:, 1, 1], c[:, 0], c[:, 1], mu)
+    ln, lt = np.asarray(ln), np.asarray(lt)
+    modes = set()
+    for k in range(n):
+        lam = np.array([ln[k], lt[k]])
+        assert prox_residual(g[k], c[k], mu[k:k + 1], lam) < 1e-12
+        ref = exact_frictional_impulses(g[k], c[k], mu[k:k + 1])
+        assert any(np.allclose(lam, r, atol=1e-10) for r in ref)
+        modes.add("open" if ln[k] == 0 else "stick" if abs(lt[k]) < mu[k] * ln[k] * (1 - 1e-9)
+                  else "slide+" if lt[k] > 0 else "slide-")
+    assert modes == {"open", "stick", "slide+", "slide-"}
+
+
+def test_friction_cone_projection(x64):
+    """``project_friction_cone``: in the cone, and the variational inequality of a
+    projection ``(x - p)·(y - p) <= 0`` against 500 points ``y`` of the cone."""
+    from jaxbasin.mechanics.contacts import project_friction_cone
+
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(300, 2))
+    mu = rng.uniform(0.0, 2.0, size=300)
+    pn, pt = map(np.asarray, project_friction_cone(x[:, 0], x[:, 1], mu))
+    assert np.all(pn >= 0) and np.all(np.abs(pt) <= mu * pn + 1e-15)
+    yn = rng.uniform(0, 3, size=500)
+    for k in range(300):
+        yt = rng.uniform(-1, 1, size=500) * mu[k] * yn
+        inner = (x[k, 0] - pn[k]) * (yn - pn[k]) + (x[k, 1] - pt[k]) * (yt - pt[k])
+        assert inner.max() <= 1e-12
+
+
+#: A four-link walker's foot landing with friction (push of 0.1 rad, 0.3 m/s, step 287,
+#: both feet closed, μ = 0.8): the Delassus matrix and offset in the solver's ordering
+#: [N_0, N_1, T_0, T_1]. Row-by-row Gauss–Seidel sweeps cycle with period 2 here (the
+#: landing foot's Λ_N alternated between 0.0206 and 0, residual 5.2e-4 m/s, docs/multilink.md).
+LANDING_G = np.array([
+    [2.5051951007212688e-02, 1.2212525322969008e-02, 7.7873599760656359e-02,
+     1.3761433559736501e-03],
+    [1.2212525322969009e-02, 2.7086784494239836e-02, -1.0923730183615434e-03,
+     -8.3952423014083816e-02],
+    [7.7873599760656345e-02, -1.0923730183615417e-03, 5.5664959642836775e-01,
+     1.9740734899116678e-04],
+    [1.3761433559736668e-03, -8.3952423014083816e-02, 1.9740734899121977e-04,
+     5.5478961784946157e-01]])
+LANDING_C = np.array([-0.04602799410360449, -0.06604503351331842, -0.23887748308766216,
+                      0.08603956970287296])
+
+
+def test_landing_with_friction_converges_to_the_exact_impulses(x64):
+    """The sweeps, contact by contact, on the landing where row-by-row sweeps cycled:
+    the residual falls below 1e-12 m/s in 40 sweeps from zero and the impulses are the
+    problem's only solution (landing foot sliding forward, stance foot sticking)."""
+    mu = np.array([0.8, 0.8])
+    (ref,) = exact_frictional_impulses(LANDING_G, LANDING_C, mu)
+    zeros = jnp.zeros(2)
+    ln, lt, res = ts.solve_contact_impulses(jnp.asarray(LANDING_G), jnp.asarray(LANDING_C),
+                                            jnp.array([True, True]), jnp.asarray(mu), 1.0,
+                                            40, zeros, zeros)
+    assert float(res) < 1e-12
+    np.testing.assert_allclose(np.concatenate([ln, lt]), ref, rtol=1e-10, atol=1e-14)
+    assert abs(ref[2] - 0.8 * ref[0]) < 1e-14 and abs(ref[3]) < 0.8 * ref[1]

@@ -76,7 +76,7 @@ class NumpyTwoCarts:
                 xi_n = g_nn * ln + c_n
                 ln = np.where(closed, np.maximum(ln - r_n * xi_n, 0.0), 0.0)
             xi_n = g_nn * ln + c_n
-            res = np.where(closed, np.abs(ln - np.maximum(ln - r_n * xi_n, 0.0)) / r_n, 0.0)
+            res = np.where(closed, np.abs(ln - np.maximum(ln - xi_n / g_nn, 0.0)) * g_nn, 0.0)
             v1e = v1f + ln / self.m1
             ok = running
             x1 = np.where(ok, x1m + half * v1e, x1)

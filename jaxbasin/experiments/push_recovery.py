@@ -54,24 +54,26 @@ PUSH_HORIZON = 15
 LEAN_RANGE = (-0.4, 0.4)
 VELOCITY_RANGE = (-1.2, 1.2)
 PUSH_COUNTS = (16, 16)
-#: The contact solver's accepted residual in the push task (m/s; ``walker_settings``).
-PUSH_TOLERANCE = 1e-3
+#: The contact solver's accepted residual in the push task (m/s; ``walker_settings``): the
+#: time-stepper's default. (It was 1e-3 while the row-by-row sweeps cycled at foot landings.)
+PUSH_TOLERANCE = 1e-5
 
 
 def walker_settings(walker, dt: float = PUSH_DT, tolerance: float = 1e-5
                     ) -> ts.TimeStepSettings:
     """The time-stepper's settings for a walker: the Gauss–Seidel sweeps it needs.
 
-    Measured (tests/test_multilink.py, ``docs/multilink.md``): from a cold start, 50 sweeps
-    leave the four-link walker's two-foot stance at a residual of 1.5e-5 m/s (above the
-    default tolerance 1e-5), 100 converge; the seven-link walker's four foot contacts need
-    200 (50 leave 5e-3 m/s and the feet rock). ``tolerance`` (m/s): the push-recovery task
-    uses 1e-3, because at a foot's landing impact with friction 100 sweeps end at residuals
-    up to 5e-4 m/s (measured on a push of lean 0.1 rad, 0.3 m/s; 300 sweeps do no better:
-    the sweeps cycle with period 2 there, in float64 too; under-relaxation ``α = 0.5``
-    breaks that cycle but leaves as many pushes above 1e-3 m/s and slows convergence
-    elsewhere, see docs/multilink.md)."""
-    sweeps = 200 if isinstance(walker, SevenLinkWalker) else 100
+    Measured with the contact-by-contact solve (``jaxbasin.mechanics.contacts
+    .coulomb_contact_solve``; docs/multilink.md, "Solver sweeps"), float64, from a cold
+    start, which is the hardest step (later steps start from the previous impulses): the
+    four-link walker's two-foot stance reaches 1.2e-8 m/s in 50 sweeps (2.5e-6 in 30); the
+    seven-link walker's four sole contacts, heel and toe of a rigid foot nearly dependent,
+    converge slowly: 3.6e-5 m/s after 200 sweeps, 6e-6 after 300 (float32). Over-relaxation
+    (``α = 1.5``) converges faster from the cold start but leaves the load split between
+    heel and toe loose enough that a heel opens for a step now and then and the feet rock
+    (1.8e-3 rad in 2 s), so it is not used. ``tolerance`` (m/s): the step's accepted
+    residual."""
+    sweeps = 300 if isinstance(walker, SevenLinkWalker) else 50
     return ts.TimeStepSettings(dt=dt, iterations=sweeps, tolerance=tolerance)
 
 

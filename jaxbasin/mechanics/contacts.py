@@ -93,6 +93,68 @@ def tangent_prox_update(impulse_t, xi_t, r, impulse_n, friction):
     return prox_interval(impulse_t - r * xi_t, friction * impulse_n)
 
 
+def coulomb_contact_solve(g_nn, g_nt, g_tt, c_n, c_t, friction):
+    """The exact impulses ``(Λ_N, Λ_T)`` of one planar contact with the others held fixed.
+
+    Solves Signorini's and Coulomb's laws on impulse level (eqs. 2.20–2.23, 2.27–2.30) for
+    the contact's own 2×2 block of the Delassus matrix, ``ξ_N = g_nn Λ_N + g_nt Λ_T + c_n``,
+    ``ξ_T = g_nt Λ_N + g_tt Λ_T + c_t`` (``c``: ξ with this contact's impulses at zero),
+    by trying the contact's modes in turn, each a closed form:
+
+    - open: ``c_n >= 0`` gives ``Λ = 0``;
+    - sticking: ``ξ = 0``, valid when ``Λ_N >= 0`` and ``|Λ_T| <= μ Λ_N``;
+    - sliding with ``Λ_T = s μ Λ_N`` (``s = ±1``): ``ξ_N = 0`` gives
+      ``Λ_N = -c_n / (g_nn + s μ g_nt)``, valid when that denominator is positive and
+      ``s ξ_T <= 0`` (the impulse opposes the slip).
+
+    A null tangential direction (``g_tt <= 0``: ``W_T = 0`` there) gets ``Λ_T = 0``. Where
+    rounding leaves no mode valid (at the borders between modes) the sliding candidate
+    whose slip ``ξ_T`` is nearer to zero is taken. Solving the normal and tangential
+    rows of a contact together is what makes the block Gauss–Seidel sweeps of
+    ``jaxbasin.simulate.timestepping`` converge where row-by-row sweeps cycle (a foot
+    landing with friction, docs/timestepping.md). All arguments broadcast elementwise;
+    ``g_nn > 0``.
+    """
+    tiny = jnp.finfo(jnp.result_type(g_nn, jnp.float32)).tiny
+    # sticking by the Schur complement (exactly -c_n / g_nn, -c_t / g_tt when g_nt = 0)
+    inv_nn = 1.0 / jnp.maximum(g_nn, tiny)
+    schur = g_tt - g_nt * g_nt * inv_nn
+    stick_t = (g_nt * c_n * inv_nn - c_t) / jnp.where(schur > 0, schur, 1.0)
+    stick_n = -(c_n + g_nt * stick_t) * inv_nn
+    stick_ok = (schur > 0) & (stick_n >= 0) & (jnp.abs(stick_t) <= friction * stick_n)
+    den_p = g_nn + friction * g_nt  # Λ_T = +μ Λ_N, needs ξ_T <= 0
+    den_m = g_nn - friction * g_nt  # Λ_T = -μ Λ_N, needs ξ_T >= 0
+    slide_p = -c_n / jnp.maximum(den_p, tiny)
+    slide_m = -c_n / jnp.maximum(den_m, tiny)
+    xi_tp = (g_nt + friction * g_tt) * slide_p + c_t
+    xi_tm = (g_nt - friction * g_tt) * slide_m + c_t
+    ok_p = (den_p > 0) & (xi_tp <= 0)
+    ok_m = (den_m > 0) & (xi_tm >= 0)
+    # no mode passed (rounding at a mode border): the candidate with the smaller slip
+    prefer_p = ok_p | (~ok_m & (jnp.abs(xi_tp) <= jnp.abs(xi_tm)) & (den_p > 0))
+    prefer_p = prefer_p | (den_m <= 0)
+    slide_n = jnp.where(prefer_p, slide_p, slide_m)
+    slide_t = jnp.where(prefer_p, friction, -friction) * slide_n
+    lam_n = jnp.where(stick_ok, stick_n, slide_n)
+    lam_t = jnp.where(stick_ok, stick_t, slide_t)
+    null_t = g_tt <= 0
+    lam_n = jnp.where(null_t, -c_n * inv_nn, lam_n)
+    lam_t = jnp.where(null_t, 0.0, lam_t)
+    open_ = c_n >= 0
+    return jnp.where(open_, 0.0, lam_n), jnp.where(open_, 0.0, lam_t)
+
+
+def project_friction_cone(impulse_n, impulse_t, friction):
+    """The point of the cone ``{Λ_N >= 0, |Λ_T| <= μ Λ_N}`` nearest to ``(Λ_N, Λ_T)``
+    (elementwise; Euclidean in the impulse plane)."""
+    inside = jnp.abs(impulse_t) <= friction * impulse_n
+    s = jnp.where(impulse_t >= 0, 1.0, -1.0)
+    # onto the edge ray (1, s μ): length (Λ_N + μ|Λ_T|) / (1 + μ²), clipped at 0
+    along = jnp.maximum(impulse_n + friction * jnp.abs(impulse_t), 0.0) / (1.0 + friction ** 2)
+    return (jnp.where(inside, impulse_n, along),
+            jnp.where(inside, impulse_t, s * friction * along))
+
+
 @pytree_dataclass
 class ContactLaw:
     """Impact and friction coefficients, each a scalar (all contacts) or ``(nc,)``.

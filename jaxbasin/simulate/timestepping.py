@@ -20,14 +20,23 @@ augmented-Lagrangian contact solver, its ref. [22]):
 
 The solver works in contact space: ``ξ = G Λ + c`` with the Delassus matrix
 ``G = Wᵀ M⁻¹ W`` and ``c = Wᵀ(v_A + Δt M⁻¹ h) + e ⊙ Wᵀ v_A`` (``W = [W_N W_T]``). It runs a
-*fixed* number of projected Gauss–Seidel sweeps over the contacts (normal, then tangential
-impulse of each contact, each a prox update with ``r_i = α / G_ii``), so the step has one
-static shape and jits and vmaps; for one frictionless contact and ``α = 1`` the first
-sweep is already exact. A system that declares itself ``frictionless`` (``W_T = 0``, a
-static flag) has ``Λ_T = 0``: its tangential rows are left out at trace time and
-``W = W_N``. After the sweeps the residual of the prox equations is measured in
-velocity units, ``max_i |Λ_i - prox(Λ_i - r_i ξ_i)| / r_i`` (m/s for lengths in m), which
-is zero exactly at a solution. A step whose residual is above ``tolerance`` (or not finite)
+*fixed* number of Gauss–Seidel sweeps over the contacts, so the step has one static shape
+and jits and vmaps. Each sweep visits the contacts in turn and solves one contact's normal
+and tangential impulse *together*, exactly, with the others held
+(``jaxbasin.mechanics.contacts.coulomb_contact_solve``: open, sticking or sliding, each a
+closed form on the contact's 2×2 block of ``G``). Updating the normal and the tangential
+row one after the other instead, each a prox step with ``r_i = 1 / G_ii``, is the textbook
+projected Gauss–Seidel; it cycled with period 2 at the four-link walker's foot landings
+(the landing foot's ``Λ_N`` alternating between two values, residual 5e-4 m/s, in float64
+too), and the contact-by-contact solve converges there (``docs/timestepping.md``). The
+relaxation ``α`` moves each contact's impulses by ``α`` times the step to its solution and
+projects them back on the friction cone (``α = 1``: the solution itself). A system that
+declares itself ``frictionless`` (``W_T = 0``, a static flag) has ``Λ_T = 0``: its
+tangential rows are left out at trace time, ``W = W_N``, and a contact's update is the prox
+step ``Λ_N <- max(0, Λ_N - (α / G_ii) ξ_N)``, exact for one contact at ``α = 1``. After the
+sweeps the residual of the prox equations is measured in velocity units,
+``max_i |Λ_i - prox(Λ_i - r_i ξ_i)| / r_i`` with ``r_i = 1 / G_ii`` (m/s for lengths in m),
+which is zero exactly at a solution. A step whose residual is above ``tolerance`` (or not finite)
 sets the status ``UNSOLVED``: the step is still taken, with the last iterate, but the
 trajectory is marked and frozen from then on, like any terminal status of
 ``jaxbasin.simulate.hybrid``. A step from a state whose status is not ``RUNNING`` returns it
@@ -99,7 +108,8 @@ class TimeStepSettings:
       dt: step ``Δt`` in the system's time unit (s), in (0, 10].
       iterations: projected Gauss–Seidel sweeps per step (static), >= 1. Default 50.
       tolerance: largest accepted prox residual (velocity units, m/s), > 0. Default 1e-5.
-      relaxation: ``α`` in ``r_i = α / G_ii``, in (0, 2); 1 is exact for a single contact.
+      relaxation: ``α`` in (0, 2): each contact's impulses move by ``α`` times the step to
+        their exact solution with the other contacts held (1: the solution itself).
       warm_start: start the sweeps from the previous step's impulses (static).
       gap_tolerance: a contact counts as closed when ``g_N(q_M) <= gap_tolerance`` (length
         units, m), in [0, 1]. Default 1e-6. With 0 (eq. 2.18 literally) a resting body whose
@@ -212,31 +222,36 @@ def small_dot(a, b):
 
 def solve_contact_impulses(delassus, offset, closed, friction, relaxation, iterations: int,
                            impulse_n0, impulse_t0):
-    """Projected Gauss–Seidel on the prox equations (eqs. 2.23, 2.30), fixed sweeps.
+    """Gauss–Seidel sweeps over the contacts on the impulse laws (eqs. 2.23, 2.30), fixed
+    count (module docstring).
 
     Contact space is ordered ``[N_0 .. N_{nc-1}, T_0 .. T_{nc-1}]`` (``m = 2 nc`` rows), or
     ``[N_0 .. N_{nc-1}]`` alone (``m = nc``) for a frictionless system, whose ``W_T = 0``
-    leaves ``Λ_T = 0``: ``ξ = G Λ + c``. The impulses are carried as ``m`` separate arrays
-    and each row product ``G_i Λ`` is written out as a sum, so under ``vmap`` a sweep is
-    elementwise arithmetic over the batch that XLA fuses into one loop (a vector updated by
-    scatters and row dots made each update its own batched loop plus a BLAS call). The
-    sweeps are a rolled ``fori_loop``, one fused loop per sweep: unrolled, XLA fused the
-    whole chain of sweeps into each consumer of the impulses (the step's outputs), doing
-    it five times over, and a partial unroll was slower still (``benchmarks/RESULTS.md``).
+    leaves ``Λ_T = 0``: ``ξ = G Λ + c``. With friction each contact's ``(Λ_N, Λ_T)`` is
+    solved exactly with the others held (``contacts.coulomb_contact_solve``), then relaxed
+    by ``α`` and projected on the cone; without, ``Λ_N <- max(0, Λ_N - (α / G_ii) ξ_N)``.
+    The impulses are carried as ``m`` separate arrays and each row product ``G_i Λ`` is
+    written out as a sum, so under ``vmap`` a sweep is elementwise arithmetic over the batch
+    that XLA fuses into one loop (a vector updated by scatters and row dots made each update
+    its own batched loop plus a BLAS call). The sweeps are a rolled ``fori_loop``, one fused
+    loop per sweep: unrolled, XLA fused the whole chain of sweeps into each consumer of the
+    impulses (the step's outputs), doing it five times over, and a partial unroll was slower
+    still (``benchmarks/RESULTS.md``).
 
     Args:
       delassus: ``G = Wᵀ M⁻¹ W``, ``(m, m)``.
       offset: ``c``, ``(m,)`` (ξ at zero impulse).
       closed: ``(nc,)`` bool; open contacts keep zero impulses.
       friction: ``μ``, ``(nc,)`` (unused when ``m = nc``).
-      relaxation: ``α``; ``r_i = α / G_ii``.
+      relaxation: ``α`` in (0, 2).
       iterations: number of sweeps (static).
       impulse_n0, impulse_t0: ``(nc,)`` starting impulses (zeroed where open; ``impulse_t0``
         unused when ``m = nc``).
 
     Returns:
       ``(Λ_N (nc,), Λ_T (nc,), residual ())``, the residual in velocity units (max over
-      closed contacts of ``|Λ - prox(Λ - r ξ)| / r``); ``Λ_T = 0`` when ``m = nc``.
+      closed contacts of ``|Λ - prox(Λ - r ξ)| / r``, ``r = 1 / G_ii``); ``Λ_T = 0`` when
+      ``m = nc``.
     """
     nc, m = closed.shape[0], delassus.shape[0]
     tangential = m == 2 * nc
@@ -252,15 +267,27 @@ def solve_contact_impulses(delassus, offset, closed, friction, relaxation, itera
     def sweep(_, lam):
         lam = list(lam)
         for i in range(nc):  # Gauss-Seidel: each update sees the ones before it
-            lam[i] = jnp.where(closed[i], ct.normal_prox_update(lam[i], xi(i, lam), r[i]),
-                               0.0)
-            if tangential:
-                j = nc + i
-                lam_t = ct.tangent_prox_update(lam[j], xi(j, lam), r[j], lam[i], friction[i])
-                lam[j] = jnp.where(closed[i], lam_t, 0.0)
+            if not tangential:
+                lam[i] = jnp.where(closed[i],
+                                   ct.normal_prox_update(lam[i], xi(i, lam), r[i]), 0.0)
+                continue
+            j = nc + i
+            g_nn, g_nt, g_tt = delassus[i, i], delassus[i, j], delassus[j, j]
+            # ξ of this contact with its own impulses taken out
+            c_n = xi(i, lam) - g_nn * lam[i] - g_nt * lam[j]
+            c_t = xi(j, lam) - g_nt * lam[i] - g_tt * lam[j]
+            lam_n, lam_t = ct.coulomb_contact_solve(g_nn, g_nt, g_tt, c_n, c_t, friction[i])
+            # relaxation: α = 1 takes the block's solution; else step towards it and
+            # project back on the friction cone
+            lam_n, lam_t = ct.project_friction_cone(
+                lam[i] + relaxation * (lam_n - lam[i]),
+                lam[j] + relaxation * (lam_t - lam[j]), friction[i])
+            lam[i] = jnp.where(closed[i], lam_n, 0.0)
+            lam[j] = jnp.where(closed[i], lam_t, 0.0)
         return lam
 
     lam = jax.lax.fori_loop(0, iterations, sweep, lam)
+    r = 1.0 / jnp.maximum(diag, tiny)  # the residual's scale, whatever α
     lam_n = jnp.stack(lam[:nc])
     xi_n = jnp.stack([xi(i, lam) for i in range(nc)])
     r_n = r[:nc]
