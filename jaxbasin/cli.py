@@ -7,6 +7,10 @@
     jaxbasin bench [SYSTEM ...] learning episodes/s vs NumPy and scipy baselines
     jaxbasin connect --sequence 2,3,1,2 --cyclic
                                 check a sequence of multi-surface-ball subtasks with M-tables
+    jaxbasin simulate SYSTEM    time-stepped runs: two-carts, compass-contact, four-link,
+                                seven-link (trajectory.npz and figures)
+    jaxbasin gait compass-walker|compass-contact
+                                the passive period-one gait and its step map's eigenvalues
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from jaxbasin.cli_checks import (
     write_json,
 )
 from jaxbasin.cli_connect import add_connect_parser
+from jaxbasin.cli_gait import add_gait_parser
 from jaxbasin.cli_reproduce import add_reproduce_parser
 from jaxbasin.cli_simulate import add_simulate_parser
 from jaxbasin.cli_transitions import add_transitions_parser
@@ -475,6 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_transitions_parser(sub)
     add_reproduce_parser(sub)
     add_simulate_parser(sub)
+    add_gait_parser(sub)
     return parser
 
 

@@ -2,6 +2,7 @@
 
     jaxbasin simulate two-carts [--dt DT] [--t-final T] [--out DIR] [--dtype float32|float64]
                                 [--no-exact] [--convergence]
+    jaxbasin simulate compass-contact|four-link|seven-link ...   (``jaxbasin.cli_walkers``)
 
 Writes ``DIR/trajectory.npz`` (arrays ``t`` (n,), ``q`` (n, 2), ``v`` (n, 2), ``impulse``
 (n,), and ``closed``, ``residual``, ``status``, ``dt``) and the thesis's figures:
@@ -30,8 +31,8 @@ ARRAYS = ("t", "q", "v", "impulse", "closed", "residual", "status", "dt")
 
 
 def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``simulate`` sub-command (with its ``two-carts`` system) on an
-    ``add_subparsers()`` object."""
+    """Register the ``simulate`` sub-command (with its ``two-carts`` system and the walkers
+    of ``jaxbasin.cli_walkers``) on an ``add_subparsers()`` object."""
     p = subparsers.add_parser("simulate", help="time-stepped simulation (Moreau midpoint, "
                                                "thesis §2.4.1)")
     systems = p.add_subparsers(dest="simulate_system", required=True, metavar="SYSTEM")
@@ -49,6 +50,9 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
                    help="also measure and plot the errors against the exact solution for "
                         "dt = 4, 2, 1, 0.5 ms over --t-final")
     c.set_defaults(func=cmd_simulate_two_carts)
+    from jaxbasin.cli_walkers import add_walker_parsers
+
+    add_walker_parsers(systems)  # compass-contact, four-link, seven-link
     return p
 
 

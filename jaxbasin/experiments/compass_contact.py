@@ -270,21 +270,84 @@ def find_contact_gait(walker: CompassContact | None = None,
             "iterations": it, "change": change, "history": np.asarray(history)}
 
 
+#: Finite-difference steps of ``contact_gait_eigenvalues``: along the map's steep direction
+#: and along its flat one (on the slice, rad and rad/τ).
+FD_STEEP_STEP = 5e-4
+FD_FLAT_STEP = 2e-2
+
+
+def _central_columns(step, z, directions, steps):
+    """Central differences of ``step((θ, θ')) -> (θ, θ')`` along ``directions`` (k, 2):
+    the (2, k) matrix of directional derivatives."""
+    cols = []
+    for d, h in zip(directions, steps, strict=True):
+        cols.append((step(z + h * d) - step(z - h * d)) / (2.0 * h))
+    return np.column_stack(cols)
+
+
+def step_map_eigenvalues(step, z, steep_step: float = FD_STEEP_STEP,
+                         flat_step: float = FD_FLAT_STEP) -> np.ndarray:
+    """Eigenvalues of the Jacobian of a step map ``step(z) -> P(z)`` ((2,) NumPy each) at
+    ``z``, by central finite differences (8 evaluations of ``step``).
+
+    The passive gait's Jacobian is nearly of rank one (singular values ~12 and ~0.03 at
+    γ = 0.009) and the map curves strongly along its steep direction, while its eigenvalues
+    (modulus 0.59) hang on the small singular value. So: a first pass along θ and θ' with
+    ``steep_step`` gives the two singular directions; the second differences along the
+    steep one with ``steep_step`` (where the change is ~12 × the step, far above the
+    time-stepped map's O(dt) jumps) and along the flat one with the larger ``flat_step``
+    (where the map is nearly constant and a small step would see only the jumps).
+    Measured: on the ODE walker's map (RK4 h = 1e-3) this gives -0.1912 ± 0.5576i against
+    the exact -0.1901 ± 0.5576i; on the time-stepped map at dt = 1e-3 the O(dt) jumps
+    (~1e-4 rad) leave the estimate uncertain by a few 0.01 (e.g. -0.24 ± 0.58i), so read it
+    as an estimate of the modulus and the sign of the real part, not to more digits.
+    """
+    z = np.asarray(z, float)
+    coarse = _central_columns(step, z, np.eye(2), (steep_step, steep_step))
+    _, _, vt = np.linalg.svd(coarse)
+    basis = vt.T  # columns: steep, flat direction
+    along = _central_columns(step, z, basis.T, (steep_step, flat_step))
+    return np.linalg.eigvals(along @ np.linalg.inv(basis))
+
+
+def contact_gait_eigenvalues(theta: float, dtheta: float,
+                             walker: CompassContact | None = None,
+                             settings: ts.TimeStepSettings | None = None,
+                             dtype: str = "float64", **steps) -> np.ndarray:
+    """Finite-difference estimate of the time-stepped step map's eigenvalues at
+    ``(theta, dtheta)`` (``step_map_eigenvalues``; one start at a time, so the compilation
+    of ``find_contact_gait``'s single-start map is reused). RuntimeError if a difference
+    point does not strike."""
+
+    def step(z):
+        m = contact_step_map(z[:1], z[1:], walker, settings, dtype=dtype)
+        if int(m["status"][0]) != GOAL:
+            raise RuntimeError(f"a finite-difference point {z} of the step map does not "
+                               f"strike (status {int(m['status'][0])})")
+        return np.array([m["theta"][0], m["dtheta"][0]])
+
+    return step_map_eigenvalues(step, (theta, dtheta), **steps)
+
+
 # -- walking on ------------------------------------------------------------------------
 
 
 def simulate_walker(theta: float = 0.2, dtheta: float = -0.2, t_final: float = 12.0, *,
                     walker: CompassContact | None = None,
                     settings: ts.TimeStepSettings | None = None, torque: float = 0.0,
-                    dtype: str = "float32") -> dict:
+                    dtype: str = "float32", state=None) -> dict:
     """A walking run from a double-stance state, step after step (``walk_step``: the legs
     are relabelled at every strike, so contact 0 is always the stance foot).
+
+    ``state``: ``(q, v)`` (4,) each, a start anywhere (``theta``, ``dtheta`` are then
+    ignored; the swing-foot latch is armed if that foot is clear in front, ``walker_state``).
 
     Returns:
       dict of NumPy arrays: ``t`` (n+1,) τ, ``q``, ``v`` (n+1, 4), ``contacts`` (n+1, 3)
       bool (stance foot, swing foot, hip closed at each step's midpoint; False at t = 0),
       ``modes`` (n+1,) the int32 bitmask, ``strikes`` (n+1,) bool (the step was a heel
-      strike, the legs swapped after it), ``status`` (n+1,), ``reduced`` (n+1, 4)
+      strike, the legs swapped after it), ``status`` (n+1,), ``residual`` (n+1,) the
+      contact solver's (0 at t = 0), ``reduced`` (n+1, 4)
       the ODE walker's (θ, φ, θ', φ'), ``hip`` (n+1, 2), ``swing_foot`` (n+1, 2) in the
       slope frame.
     """
@@ -294,8 +357,10 @@ def simulate_walker(theta: float = 0.2, dtheta: float = -0.2, t_final: float = 1
     n = max(1, int(round(t_final / float(settings.dt))))
     with jax.enable_x64(dtype == "float64"):
         jdt = jnp.float64 if dtype == "float64" else jnp.float32
-        q, v = walker.slice_to_state(jnp.asarray(theta, jdt), jnp.asarray(dtheta, jdt))
-        s0 = ts.initial_state(walker, q, v)
+        if state is None:
+            q, v = walker.slice_to_state(jnp.asarray(theta, jdt), jnp.asarray(dtheta, jdt))
+        else:
+            q, v = (jnp.asarray(np.reshape(a, (4,)), jdt) for a in state)
         u = walker.hip_torque(torque, jdt)
 
         @jax.jit
@@ -323,6 +388,7 @@ def simulate_walker(theta: float = 0.2, dtheta: float = -0.2, t_final: float = 1
             "v": stack(s0.v, traj.v), "contacts": contacts, "modes": modes,
             "strikes": stack(False, np.asarray(strikes)), "status": stack(s0.status,
                                                                           traj.status),
+            "residual": stack(np.zeros((), np.asarray(traj.residual).dtype), traj.residual),
             "reduced": np.asarray(red), "hip": np.asarray(pts[0]),
             "swing_foot": np.asarray(pts[2]), "dt": float(settings.dt)}
 
@@ -454,4 +520,5 @@ PROBLEM = register(Problem(
 ))
 
 __all__ = ["run_until_event", "contact_step_map", "ode_step_map", "map_convergence",
-           "find_contact_gait", "simulate_walker", "contact_walker_setup", "walker_outcome"]
+           "find_contact_gait", "contact_gait_eigenvalues", "step_map_eigenvalues",
+           "simulate_walker", "contact_walker_setup", "walker_outcome"]

@@ -50,26 +50,29 @@ def find_period_one_gait(walker: CompassWalker, guess=(0.2, -0.2), h: float = 0.
     """
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
 
+    # One compilation: the map's Jacobian with the map itself (next z, period, status) as
+    # auxiliary output, for the Newton steps and for the eigenvalues at the end.
     @jax.jit
-    def residual_and_jacobian(z):
-        def res(z):
-            return step_map(walker, z, h)[0] - z
+    def jacobian_and_map(z):
+        def next_z(z):
+            out = step_map(walker, z, h)
+            return out[0], out
 
-        return res(z), jax.jacfwd(res)(z)
+        return jax.jacfwd(next_z, has_aux=True)(z)
 
     z = jnp.asarray(guess, dtype)
+    eye = jnp.eye(2, dtype=dtype)
     for it in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
-        r, jac = residual_and_jacobian(z)
-        dz = jnp.linalg.solve(jac, -r)
+        jac, (z_next, _, _) = jacobian_and_map(z)
+        dz = jnp.linalg.solve(jac - eye, z - z_next)
         z = z + dz
         if float(jnp.max(jnp.abs(dz))) < tol:
             break
     else:
         raise RuntimeError(f"gait Newton iteration did not converge in {max_iter} steps")
-    z_next, period, status = jax.jit(lambda z: step_map(walker, z, h))(z)
+    jac, (z_next, period, status) = jacobian_and_map(z)
     if int(status) != GOAL:
         raise RuntimeError("the gait candidate does not complete a step")
-    jac = jax.jit(jax.jacfwd(lambda z: step_map(walker, z, h)[0]))(z)
     return Gait(
         theta=float(z[0]),
         dtheta=float(z[1]),

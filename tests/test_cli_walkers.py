@@ -1,0 +1,125 @@
+"""``jaxbasin simulate`` for the walkers and ``jaxbasin gait`` (issue 15 item 5).
+
+The gait commands are checked against an independent scipy computation of the ODE walker
+(solve_ivp at rtol = atol = 1e-12 with the heel strike located as an event, and a root
+solve of P(z) = z), not against numbers from the library itself.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import root
+
+from jaxbasin.cli import main
+
+GAMMA = 0.009
+
+
+def scipy_step(z, gamma=GAMMA):
+    """The ODE walker's step map written independently of the library (Garcia et al. 1998,
+    as tests/test_compass_walker.py's, at rtol = atol = 1e-12): post-strike (θ, θ') to the
+    next one, and the step's period."""
+
+    def rhs(t, y):
+        th, ph, dth, dph = y
+        return [dth, dph, np.sin(th - gamma),
+                np.sin(th - gamma) + np.sin(ph) * (dth**2 - np.cos(th - gamma))]
+
+    def crossing(t, y):  # φ - 2θ crossing upward; a strike where θ < 0 and φ < 0
+        return y[1] - 2 * y[0]
+
+    crossing.direction = 1
+    th, dth = z
+    y0 = [th, 2 * th, dth, (1 - np.cos(2 * th)) * dth]
+    sol = solve_ivp(rhs, (0, 8), y0, events=crossing, rtol=1e-12, atol=1e-12, max_step=0.05)
+    t_ev, y = next((t, y) for t, y in zip(sol.t_events[0], sol.y_events[0], strict=True)
+                   if y[0] < 0 and y[1] < 0)
+    return np.array([-y[0], np.cos(2 * y[0]) * y[2]]), t_ev
+
+
+@pytest.fixture(scope="module")
+def scipy_gait():
+    """(z*, period, eigenvalues of a central-difference Jacobian, step 1e-5) by scipy."""
+    sol = root(lambda z: scipy_step(z)[0] - z, [0.2, -0.2], tol=1e-13)
+    assert sol.success
+    z = sol.x
+    d = 1e-5
+    jac = np.column_stack([(scipy_step(z + d * e)[0] - scipy_step(z - d * e)[0]) / (2 * d)
+                           for e in np.eye(2)])
+    return z, scipy_step(z)[1], np.sort_complex(np.linalg.eigvals(jac))
+
+
+def _gait_json(capsys, *argv):
+    assert main(["gait", *argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_simulate_four_link_stands_at_rest(tmp_path, capsys):
+    from jaxbasin.systems.multilink import FourLinkWalker
+
+    out = tmp_path / "four"
+    assert main(["simulate", "four-link", "--t-final", "0.1", "--out", str(out)]) == 0
+    d = np.load(out / "trajectory.npz")
+    w = FourLinkWalker()
+    n = int(round(0.1 / 5e-3)) + 1
+    assert d["t"].shape == (n,)
+    assert d["q"].shape == d["v"].shape == (n, w.n_dof)
+    assert d["contacts"].shape == (n, len(w.contact_names)) and d["contacts"].dtype == bool
+    assert d["residual"].shape == d["status"].shape == (n,) and float(d["dt"]) == 5e-3
+    np.testing.assert_allclose(d["q"][0], np.asarray(w.stance_q()), atol=0)
+    assert not d["v"][0].any()
+    feet = [w.contact_names.index("foot1"), w.contact_names.index("foot2")]
+    assert d["contacts"][1:, feet].all()  # both feet closed at every step
+    assert not d["contacts"][1:, 2:].any()  # no knee, hip or shoulder contact
+    assert (d["status"] == 0).all()
+    # standing: the joints sag by ~2e-3 rad into the holding PD, the torso stays upright
+    assert np.abs(d["q"] - d["q"][0]).max() < 1e-2 and np.abs(d["q"][:, 2]).max() < 1e-4
+    assert (out / "walk.png").stat().st_size > 0
+    settings = json.loads((out / "settings.json").read_text())
+    assert settings["system"] == "four-link" and settings["steps"] == n - 1
+    assert settings["unsolved_steps"] == 0 and len(settings["state"]) == 2 * w.n_dof
+
+
+def test_simulate_rejects_a_bad_state_and_dt(tmp_path, capsys):
+    out = str(tmp_path / "x")
+    assert main(["simulate", "four-link", "--state", "1,2,3", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "--state" in err and "14" in err and "hip1" in err
+    assert main(["simulate", "compass-contact", "--state", ",".join(["nan"] * 8),
+                 "--out", out]) == 2
+    assert "--state" in capsys.readouterr().err
+    assert main(["simulate", "seven-link", "--dt", "0.5", "--out", out]) == 2
+    assert "--dt" in capsys.readouterr().err
+    assert main(["gait", "compass-walker", "--slope", "-0.1"]) == 2
+    assert "--slope" in capsys.readouterr().err
+    assert not (tmp_path / "x" / "trajectory.npz").exists()
+
+
+def test_gait_compass_walker_matches_scipy(capsys, scipy_gait):
+    """The issue's done-when: the ODE walker's gait to 1e-6 of the scipy computation."""
+    z, period, ev = scipy_gait
+    g = _gait_json(capsys, "compass-walker")
+    assert g["system"] == "compass-walker" and g["slope"] == GAMMA
+    assert abs(g["theta"] - z[0]) < 1e-6 and abs(g["dtheta"] - z[1]) < 1e-6
+    assert abs(g["period"] - period) < 1e-6
+    got = np.sort_complex([complex(e["real"], e["imag"]) for e in g["eigenvalues"]])
+    np.testing.assert_allclose(got, ev, atol=1e-4)
+
+
+def test_gait_compass_contact_near_the_ode_gait(capsys, scipy_gait):
+    """The time-stepped walker's gait (default dt 1e-3 τ) within 1e-2 of the ODE walker's.
+    Started near it with a few iterations to keep the test short (the map is compiled once
+    for the iteration and the finite differences)."""
+    z, period, ev = scipy_gait
+    g = _gait_json(capsys, "compass-contact", "--guess", "0.2,-0.2", "--max-iter", "4")
+    assert g["dt"] == 1e-3
+    assert abs(g["theta"] - z[0]) < 1e-2 and abs(g["dtheta"] - z[1]) < 1e-2
+    assert abs(g["period"] - period) < 5e-2
+    assert "finite-difference" in g["eigenvalues_method"]
+    got = np.array([complex(e["real"], e["imag"]) for e in g["eigenvalues"]])
+    # An estimate (docs/compass_contact.md): a stable gait, modulus near the ODE walker's.
+    assert np.abs(got).max() < 1 and abs(np.abs(got).max() - np.abs(ev).max()) < 0.15
