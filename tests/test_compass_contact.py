@@ -179,6 +179,27 @@ def test_passive_fall_closes_the_hip_contact():
     assert np.all(r["t"] > 1.0)  # a fall, not a failure at the start
 
 
+@pytest.mark.parametrize("torque", [-15.0, 0.0, 15.0])
+def test_lift_off_is_the_ode_walkers(torque):
+    """Lift-off is Garcia's: the stance leg would pull, cos(θ - γ) - θ'² < 0 (the ODE
+    walker's normal force, independent of the hip torque for massless legs). From slice
+    states clearly beyond that edge the first steps FAIL, under any torque; from states
+    clearly inside it (margin >= 0.14) the walker is still standing after 0.02 τ. The first
+    two beyond the edge (θ = 0.6 and 0.7) keep their gap closed while the leg carries
+    nothing, which a test of the gap alone missed."""
+    gamma = 0.009
+    theta = np.array([0.6, 0.7, 0.3, 0.75, 0.6, 0.3, 0.7, 0.2])
+    dtheta = np.array([-1.1, -1.05, -1.05, -0.95, -0.8, -0.9, -0.75, -0.2])
+    force = np.cos(theta - gamma) - dtheta ** 2
+    beyond = force < 0
+    assert np.all(np.abs(force) > 0.13) and beyond.sum() == 4
+    q, v = _slice(theta, dtheta)
+    r = _run(q, v, CompassContact(slope=gamma), armed=False, torque=torque, max_time=0.02)
+    np.testing.assert_array_equal(r["status"][beyond], FAIL)
+    assert np.all(r["t"][beyond] <= 2.5e-3)
+    np.testing.assert_array_equal(r["status"][~beyond], RUNNING)
+
+
 # -- the step map against the ODE walker (thesis §2.3.1) ------------------------------
 
 

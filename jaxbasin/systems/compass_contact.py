@@ -355,10 +355,23 @@ def fallen(state: TimeStepState):
 
 
 def lifted_off(state: TimeStepState):
-    """Whether the stance foot's contact was open at the step's midpoint: it lifted off
-    (running). With the base at the stance foot a resting stance contact never opens by
-    itself (module docstring), so an open bit 0 is a real lift-off. () bool."""
-    return (state.closed & STANCE_BIT) == 0
+    """Whether the stance foot lifted off in the step ending in ``state`` (running): its
+    contact was open at the step's midpoint, or closed but carrying no normal impulse.
+    () bool.
+
+    The second case is the one that matters: it is Garcia's lift-off, the stance leg going
+    into tension (``θ'² > cos(θ - γ)`` at zero torque). In the leg contact frame the normal
+    impulse is the leg's compression; when the leg would pull, the solver's answer is
+    ``Λ_N = 0``, and the free foot, swinging about the hip, can move along or into the slope
+    (its acceleration across the slope is ``θ'² cos θ - cos γ``, negative for θ > 0.55 at
+    θ' = -1.1), so the gap stays closed while the foot carries nothing. A test of the gap
+    alone called those states standing, and the learned basin of the contact walker had a
+    patch beyond the lift-off edge (θ > 0.55, θ' < -1) that the ODE walker does not have
+    (docs/compass_contact.md, "Lift-off"). With the base at the stance foot a resting
+    stance contact never opens by itself (module docstring), so an open bit 0 is a real
+    lift-off too."""
+    open_ = (state.closed & STANCE_BIT) == 0
+    return open_ | (state.impulse_n[STANCE] <= 0)
 
 
 @pytree_dataclass
