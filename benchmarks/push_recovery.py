@@ -6,7 +6,7 @@
 Learns with ``jaxbasin.learn.qlearning`` on ``push_recovery_task`` (issue 15, item 4b; see
 docs/multilink.md), validates the basin on every cell centre against the greedy policy, the
 five constant torque patterns and K random pattern sequences, prints a markdown section
-(what benchmarks/RESULTS_multilink.md holds) and writes ``push_recovery.json``, the basin
+(the section of benchmarks/RESULTS.md) and writes ``push_recovery.json``, the basin
 figure and a stick-figure strip of one recovered push to DIR (default runs/push_recovery).
 Machine and timings: printed with the section; compile time is reported apart.
 """

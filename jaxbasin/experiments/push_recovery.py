@@ -64,16 +64,21 @@ def walker_settings(walker, dt: float = PUSH_DT, tolerance: float = 1e-5
     """The time-stepper's settings for a walker: the Gauss–Seidel sweeps it needs.
 
     Measured with the contact-by-contact solve (``jaxbasin.mechanics.contacts
-    .coulomb_contact_solve``; docs/multilink.md, "Solver sweeps"), float64, from a cold
-    start, which is the hardest step (later steps start from the previous impulses): the
-    four-link walker's two-foot stance reaches 1.2e-8 m/s in 50 sweeps (2.5e-6 in 30); the
-    seven-link walker's four sole contacts, heel and toe of a rigid foot nearly dependent,
-    converge slowly: 3.6e-5 m/s after 200 sweeps, 6e-6 after 300 (float32). Over-relaxation
-    (``α = 1.5``) converges faster from the cold start but leaves the load split between
-    heel and toe loose enough that a heel opens for a step now and then and the feet rock
-    (1.8e-3 rad in 2 s), so it is not used. ``tolerance`` (m/s): the step's accepted
-    residual."""
-    sweeps = 300 if isinstance(walker, SevenLinkWalker) else 50
+    .coulomb_contact_solve``; docs/multilink.md, "Time-stepper settings"):
+
+    - four-link: the two-foot stance from a cold start reaches 1.2e-8 m/s in 50 sweeps
+      (float64), but during pushes both feet can be closed with nearly dependent normal
+      rows (Delassus eigenvalues 4e-4 and 0.57); there 50 sweeps left 7 of the 4,864
+      validation rollouts at 2e-5 to 4e-5 m/s and 100 bring those steps to 2e-6 or below:
+      100 sweeps;
+    - seven-link: heel and toe of a rigid foot are nearly dependent, and the four sole
+      contacts of the stance converge slowly from a cold start: 3.6e-5 m/s after 200
+      sweeps, 6e-6 after 300 (float32): 300 sweeps. Over-relaxation (``α = 1.5``) converges
+      faster but leaves the heel-toe load split loose enough that a heel opens for a step
+      now and then and the feet rock (1.8e-3 rad in 2 s), so it is not used.
+
+    ``tolerance`` (m/s): the step's accepted residual."""
+    sweeps = 300 if isinstance(walker, SevenLinkWalker) else 100
     return ts.TimeStepSettings(dt=dt, iterations=sweeps, tolerance=tolerance)
 
 
