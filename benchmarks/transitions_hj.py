@@ -1,5 +1,5 @@
 """hj_reachability on the controlled cubic system, for the transition-table comparison
-(issue 13; benchmarks/RESULTS_transitions.md). Not a dependency of jaxbasin: run it with a
+(issue 13; benchmarks/RESULTS.md, "Transition tables"). Not a dependency of jaxbasin: run it with a
 separate environment that has hj_reachability (0.7.0 here), from the repository root:
 
     /tmp/hjvenv/bin/python benchmarks/transitions_hj.py [--accuracy low,very_high]

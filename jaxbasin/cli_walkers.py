@@ -8,9 +8,7 @@ Writes ``DIR/trajectory.npz`` (``t`` (n,), ``q``, ``v`` (n, dof), ``contacts`` (
 closed at each step's midpoint, all open at t = 0; ``residual``, ``status`` (n,), ``dt``),
 ``DIR/settings.json`` (system, dt, t_final, state, steps, unsolved steps) and a stick-figure
 figure, ``DIR/walk.png``. ``--state`` is the full ``(q, v)``, 2 × dof comma-separated
-numbers. The seven-link walker solves its four sole contacts only (its fall contacts are
-not in ``contacts``: ``SevenLinkWalker(fall_contacts=False)``, see ``make_walker``).
-Without it the four- and seven-link walkers stand at rest in their stance
+numbers. Without it the four- and seven-link walkers stand at rest in their stance
 (``stance_q``) and the compass walker starts on the double-stance slice at
 ``(θ, θ') = (0.2, -0.2)``, next to its passive gait (``jaxbasin gait compass-contact``).
 
@@ -68,12 +66,7 @@ def make_walker(name: str):
         from jaxbasin.systems.compass_contact import CompassContact
         return CompassContact()
     from jaxbasin.systems.multilink import FourLinkWalker, SevenLinkWalker
-    if name == "seven-link":
-        # With its fall contacts solved too (8 contacts), 200 Gauss-Seidel sweeps leave the
-        # standing walker at a residual of 3.6e-5 m/s in float32, above the tolerance 1e-5:
-        # every step is UNSOLVED and the state freezes. Support contacts only, as the tests.
-        return SevenLinkWalker(fall_contacts=False)
-    return FourLinkWalker()
+    return SevenLinkWalker() if name == "seven-link" else FourLinkWalker()
 
 
 def parse_state(text: str | None, walker) -> tuple[np.ndarray, np.ndarray] | None:

@@ -172,7 +172,7 @@ PROBLEMS: dict[str, Problem] = {}
 _BUILTIN = ("gridworld", "cubic", "compass_walker", "bouncing_ball", "multi_surface",
             "two_carts", "push_recovery", "compass_contact")
 _ORDER = ("gridworld", "cubic", "compass-walker", "bouncing-ball", "multi-surface-ball",
-          "two-carts")
+          "two-carts", "compass-contact", "four-link", "seven-link")
 
 
 def add_unique(registry: dict, name: str, item, kind: type, replace: bool = False):
