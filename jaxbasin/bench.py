@@ -54,6 +54,7 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.baselines import numpy_m, scipy_episodes
@@ -65,13 +66,17 @@ MTABLE_SUBTASK = (1, 2)
 
 
 def bench_systems() -> list[str]:
-    """The problems with a benchmark plan (``Problem.bench``), in registry order."""
-    return [p.name for p in registry.problems() if p.bench is not None]
+    """The problems with a benchmark plan (``Problem.bench``, or a walker throughput plan
+    of ``WALKER_BENCHES``), in registry order."""
+    return [p.name for p in registry.problems()
+            if p.bench is not None or p.name in WALKER_BENCHES]
 
 
 def bench_plan(name: str):
     """The ``BenchPlan`` of problem ``name`` (ValueError naming the benchmarked ones)."""
     problem = registry.get(name)
+    if problem.bench is None and name in WALKER_BENCHES:
+        return _walker_plan(name)
     if problem.bench is None:
         raise ValueError(f"unknown benchmark system {name!r}; known: "
                          f"{', '.join(bench_systems())}")
@@ -269,6 +274,17 @@ def bench_mtable(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
     }
 
 
+def _check_one_device_no_horizon(name: str, kind: str, devices: int, horizon, unit: str):
+    """ValueError unless ``devices == 1`` and ``horizon`` is None (the time-stepped
+    benchmarks run on one device and count ``unit`` per run, not episodes)."""
+    if devices != 1:
+        raise ValueError(f"{name}: the {kind} benchmark runs on one device, got "
+                         f"devices={devices}")
+    if horizon is not None:
+        raise ValueError(f"{name}: the {kind} benchmark has no horizon (give --episodes, "
+                         f"the {unit} per run)")
+
+
 def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
                     baselines: bool = True, horizon: int | None = None, seed: int = 0,
                     sweeps: int = 50, name: str = "two-carts") -> dict:
@@ -279,12 +295,7 @@ def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: in
     are instance-steps per second."""
     from jaxbasin.baselines import numpy_timestepping
 
-    if devices != 1:
-        raise ValueError(f"{name}: the time-stepper benchmark runs on one device, got "
-                         f"devices={devices}")
-    if horizon is not None:
-        raise ValueError(f"{name}: the time-stepper benchmark has no horizon (give "
-                         "--episodes, the steps per run)")
+    _check_one_device_no_horizon(name, "time-stepper", devices, horizon, "steps")
     if not baselines:
         raise ValueError(f"{name}: the time-stepper benchmark always runs its NumPy twin")
     per_batch = [numpy_timestepping.measure(b, episodes, sweeps, repeats) for b in batches]
@@ -296,6 +307,134 @@ def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: in
         "baselines": {"numpy_twin": best["numpy_instance_steps_per_s"]},
         "ratios": {"jax/numpy_twin": best["median_ratio"]},
         "devices": 1, "batch": best["batch"], "steps": episodes, "sweeps": sweeps,
+        "per_batch": per_batch, "machine": machine(),
+    }
+
+
+#: The time-stepped walkers' throughput benchmarks (``bench_walker``): name -> (default
+#: batches, default decisions per timed run). A decision is the walker's learning task's:
+#: compass-contact 31 Moreau steps of 1e-2 τ with 20 sweeps (``contact_walker_setup``);
+#: four-link and seven-link ``PUSH_STEPS`` = 20 steps of ``PUSH_DT`` = 5 ms with 100 and 300
+#: sweeps (``push_recovery.walker_settings``).
+WALKER_BENCHES = {"compass-contact": ((4096,), 4), "four-link": ((1024,), 2),
+                  "seven-link": ((512,), 1)}
+
+
+def _walker_plan(name: str):
+    from jaxbasin.experiments.problem import BenchPlan
+
+    batches, decisions = WALKER_BENCHES[name]
+
+    def runner(batches, devices, repeats, **kw):
+        return bench_walker(batches, devices, repeats, name=name, **kw)
+
+    return BenchPlan(runner=runner, batches=batches, episodes=decisions)
+
+
+def multilink_task(name: str):
+    """The decision task benchmarked for ``four-link`` (the push-recovery task,
+    ``push_recovery_task``) and ``seven-link`` (the same scheme on the seven-link walker:
+    its torque patterns held for ``PUSH_STEPS`` steps of ``PUSH_DT``, its sweeps, FAIL when
+    a fall point touches the ground)."""
+    from jaxbasin.experiments import push_recovery as pr
+
+    if name == "four-link":
+        return pr.push_recovery_task()
+    from jaxbasin.learn.grid import uniform_grid
+    from jaxbasin.systems.multilink import SevenLinkWalker
+    from jaxbasin.tasks.timestepped import TimeSteppedTask
+
+    walker = SevenLinkWalker()
+    return TimeSteppedTask(walker, pr.walker_settings(walker),
+                           jnp.asarray(walker.torque_patterns(), jnp.float32),
+                           uniform_grid([-1.0], [1.0], [4]), None, pr.PushOutcome(walker),
+                           steps=pr.PUSH_STEPS, features=lambda st: st.q[2:3])
+
+
+def multilink_starts(task, name: str, batch: int, seed: int = 0):
+    """``(points (batch, 2n), actions (batch,))``: four-link: pushes uniform over the push
+    window (``PushSampler``); seven-link: the stance with the hip velocity uniform in
+    ±0.3 m/s (rigid rotation about the front or rear sole: the twin of a small push).
+    Actions uniform over the torque patterns."""
+    rng = np.random.default_rng(seed)
+    if name == "four-link":
+        u = jnp.asarray(rng.uniform(size=(batch, 2)), jnp.float32)
+        points = np.asarray(jax.vmap(task.sampler.sample)(u), np.float32)
+    else:
+        walker = task.system
+        q0 = np.asarray(walker.stance_q(jnp.float32))
+        q = np.repeat(q0[None], batch, 0)
+        v = np.zeros_like(q)
+        v[:, 0] = rng.uniform(-0.3, 0.3, batch)  # torso's horizontal velocity (m/s)
+        points = np.concatenate([q, v], 1).astype(np.float32)
+    return points, rng.integers(0, task.n_actions, batch).astype(np.int32)
+
+
+def measure_multilink(name: str, batch: int, decisions: int, repeats: int = 3,
+                      seed: int = 0) -> dict:
+    """JAX decisions/s of ``vmap(task.step)`` of ``multilink_task(name)`` on ``batch``
+    instances: ``decisions`` decisions in one ``fori_loop``, compile time excluded (one
+    warm-up), median of ``repeats`` runs. No NumPy twin (compass-contact has one)."""
+    task = multilink_task(name)
+    points, actions = multilink_starts(task, name, batch, seed)
+    jp, ja = jnp.asarray(points), jnp.asarray(actions)
+
+    @jax.jit
+    def run(task, points, actions):
+        s = jax.vmap(task.at)(points)
+        step = jax.vmap(task.step)
+        return jax.lax.fori_loop(0, decisions, lambda _, s: step(s, actions), s)
+
+    t0 = time.perf_counter()
+    final = jax.block_until_ready(run(task, jp, ja))
+    compile_s = time.perf_counter() - t0
+    secs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        final = jax.block_until_ready(run(task, jp, ja))
+        secs.append(time.perf_counter() - t0)
+    work = batch * decisions
+    steps = int(task.steps)
+    status = np.bincount(np.asarray(final.status), minlength=6)
+    return {"batch": batch, "decisions": decisions, "steps_per_decision": steps,
+            "sweeps": int(task.settings.iterations), "jax_compile_s": round(compile_s, 2),
+            "jax_decisions_per_s": work / statistics.median(secs),
+            "jax_instance_steps_per_s": work * steps / statistics.median(secs),
+            "runs_s": [round(x, 3) for x in secs],
+            "final_status_counts": status.tolist()}
+
+
+def bench_walker(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
+                 baselines: bool = True, horizon: int | None = None, seed: int = 0,
+                 name: str = "compass-contact") -> dict:
+    """A time-stepped walker's throughput (its ``BenchPlan.runner``): decisions per second
+    of the vmapped learning-task decision (``WALKER_BENCHES``), per batch; ``episodes`` is
+    the decisions per timed run. compass-contact also runs its hand-vectorized NumPy twin
+    in the same run (``jaxbasin.baselines.numpy_compass_contact``: paired runs, median
+    ratio); the multilinks have no twin. Record keys: ``system``, ``kind`` ('walker'),
+    ``decisions_per_s``, ``instance_steps_per_s``, ``baselines`` ({'numpy_twin'} decisions/s
+    or {}), ``ratios``, ``batch``, ``decisions``, ``steps_per_decision``, ``sweeps``,
+    ``per_batch``, ``machine``."""
+    _check_one_device_no_horizon(name, "walker", devices, horizon, "decisions")
+    if name == "compass-contact":
+        from jaxbasin.baselines import numpy_compass_contact
+
+        if not baselines:
+            raise ValueError(f"{name}: the walker benchmark always runs its NumPy twin")
+        per_batch = [numpy_compass_contact.measure(b, episodes, repeats, seed)
+                     for b in batches]
+    else:
+        per_batch = [measure_multilink(name, b, episodes, repeats, seed) for b in batches]
+    best = max(per_batch, key=lambda r: r["jax_decisions_per_s"])
+    twin = best.get("numpy_decisions_per_s")
+    return {
+        "system": name, "kind": "walker",
+        "decisions_per_s": best["jax_decisions_per_s"],
+        "instance_steps_per_s": best["jax_instance_steps_per_s"],
+        "baselines": {"numpy_twin": twin} if twin else {},
+        "ratios": {"jax/numpy_twin": best["median_ratio"]} if twin else {},
+        "devices": 1, "batch": best["batch"], "decisions": episodes,
+        "steps_per_decision": best["steps_per_decision"], "sweeps": best["sweeps"],
         "per_batch": per_batch, "machine": machine(),
     }
 

@@ -40,7 +40,8 @@ def add_bench_parser(subparsers) -> None:
     p.add_argument("--repeats", type=positive_int, default=3,
                    help="timed runs per batch (median)")
     p.add_argument("--episodes", type=positive_int,
-                   help="episodes per timed JAX run (the NumPy runs learn as many)")
+                   help="episodes per timed JAX run (the NumPy runs learn as many); "
+                        "compass-contact, four-link, seven-link: decisions per run")
     p.add_argument("--scipy-episodes", type=positive_int,
                    help="episodes of the scipy baseline (compass-walker, cubic)")
     p.add_argument("--no-baselines", action="store_true", help="measure the JAX engine only")
@@ -147,6 +148,9 @@ def _print_record(rec: dict) -> None:
     if rec.get("kind") == "timestepping":
         _print_timestepping_record(rec)
         return
+    if rec.get("kind") == "walker":
+        _print_walker_record(rec)
+        return
     print(f"{rec['system']}: horizon {rec['horizon']}, {rec['substeps']} substeps of "
           f"{rec['interval'] / rec['substeps']:.4g}, {rec['devices']} device(s), "
           f"{rec['machine']['cpus']} CPUs")
@@ -187,3 +191,20 @@ def _print_timestepping_record(rec: dict) -> None:
               f"{r['numpy_instance_steps_per_s']:>12.3g} {r['jax_compile_s']:>9.1f} "
               f"{r['median_ratio']:>7.2f}")
     print("  ratios: " + ", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items()))
+
+
+def _print_walker_record(rec: dict) -> None:
+    print(f"{rec['system']}: {rec['decisions']} decisions of {rec['steps_per_decision']} "
+          f"Moreau steps, {rec['sweeps']} sweeps per step, {rec['machine']['cpus']} CPUs "
+          "(decisions/s; instance-steps/s)")
+    print(f"  {'batch':>8} {'JAX dec/s':>10} {'JAX steps/s':>12} {'compile s':>9} "
+          f"{'NumPy dec/s':>11} {'ratio':>7}  pairs")
+    for r in rec["per_batch"]:
+        npd = r.get("numpy_decisions_per_s")
+        ratio = r.get("median_ratio")
+        print(f"  {r['batch']:>8} {r['jax_decisions_per_s']:>10.4g} "
+              f"{r['jax_instance_steps_per_s']:>12.3g} {r['jax_compile_s']:>9.1f} "
+              f"{_fmt(npd):>11} {'-' if ratio is None else f'{ratio:.2f}':>7}  "
+              f"{r.get('paired_ratios', '')}")
+    if rec["ratios"]:
+        print("  ratios: " + ", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items()))

@@ -168,15 +168,25 @@ def test_standing_on_flat_ground_stays_put():
     assert np.all(np.abs(r["impulse_t"][0]) <= w.friction * r["impulse_n"][0] + 1e-15)
 
 
-def test_passive_fall_closes_the_hip_contact():
-    """Leaning back without speed the passive walker falls backwards (the ODE walker's
-    fall, |θ| > π/2, and no swing-leg control can prevent it, §3.2.1): the episode ends when
-    the hip contact closes."""
-    q, v = _slice([0.3, 0.05, 0.6], [0.0, 0.0, 0.1])
-    r = _run(q, v, CompassContact(), armed=False)
+def test_passive_fall_lifts_off_then_closes_the_hip_contact():
+    """Leaning back the passive walker falls backwards (the ODE walker's fall, no swing-leg
+    control can prevent it, §3.2.1). As in the ODE walker its stance leg goes into tension
+    first: with energy conservation, θ'² = θ0'² + 2 (cos(θ0 - γ) - cos(θ - γ)), the leg
+    force cos(θ - γ) - θ'² vanishes at cos(θ_L - γ) = (2 cos(θ0 - γ) + θ0'²) / 3, where
+    the one-step outcome is FAIL (lift-off). Simulated on without stopping, the hip then
+    hits the slope: the hip contact closes."""
+    gamma = 0.009
+    theta0, dtheta0 = np.array([0.3, 0.05, 0.6]), np.array([0.0, 0.0, 0.1])
+    q, v = _slice(theta0, dtheta0)
+    walker = CompassContact(slope=gamma)
+    r = _run(q, v, walker, armed=False)
     np.testing.assert_array_equal(r["status"], FAIL)
-    assert np.all(r["closed"] & HIP_BIT)
-    assert np.all(r["t"] > 1.0)  # a fall, not a failure at the start
+    assert not np.any(r["closed"] & HIP_BIT)
+    theta_lift = gamma + np.arccos((2 * np.cos(theta0 - gamma) + dtheta0 ** 2) / 3)
+    np.testing.assert_allclose(r["q"][:, 2], theta_lift, atol=5e-3)  # dt = 1e-3, θ' ~ 1
+    assert np.all(r["t"] > 0.5)  # a fall, not a failure at the start
+    on = _run(q, v, walker, armed=False, stop=False, max_time=float(r["t"].max()) + 3.0)
+    assert np.all(on["closed"] & HIP_BIT)
 
 
 @pytest.mark.parametrize("torque", [-15.0, 0.0, 15.0])
@@ -303,8 +313,20 @@ def test_vmap_over_thousands_equals_the_per_instance_loop():
         return jax.vmap(one)(q, v, t), jax.lax.map(lambda a: one(*a), (q, v, t))
 
     batched, looped = both(q, v, torque)
-    for a, b in zip(batched, looped, strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+    # The two programs may order float32 operations differently (XLA fuses the batched one
+    # its own way), and the light feet (β = 1e-5, M's condition ~1e5) amplify rounding:
+    # the reference for "equal" is the float32 error itself, against the same run in
+    # float64. Per coordinate, vmap and loop must differ by no more than either differs
+    # from float64; the contact modes must be the same exactly.
+    with jax.enable_x64(True):
+        exact = jax.jit(jax.vmap(one))(*(jnp.asarray(np.asarray(a), jnp.float64)
+                                          for a in (q, v, torque)))
+    np.testing.assert_array_equal(np.asarray(batched[2]), np.asarray(looped[2]))
+    np.testing.assert_array_equal(np.asarray(batched[2]), np.asarray(exact[2]))
+    for k in (0, 1, 3):  # q, v, impulse_n
+        a, b, ref = (np.asarray(x[k], np.float64) for x in (batched, looped, exact))
+        rounding = np.maximum(np.abs(a - ref).max(axis=0), np.abs(b - ref).max(axis=0))
+        assert np.all(np.abs(a - b).max(axis=0) <= rounding + 1e-12)
     assert len(np.unique(np.asarray(batched[2]))) > 1  # several contact modes in the batch
 
 

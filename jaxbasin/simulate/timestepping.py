@@ -260,30 +260,39 @@ def solve_contact_impulses(delassus, offset, closed, friction, relaxation, itera
     r = relaxation / jnp.maximum(diag, tiny)
     start = jnp.concatenate([impulse_n0, impulse_t0]) if tangential else impulse_n0
     lam = [jnp.where(closed[i % nc], start[i], 0.0) for i in range(m)]
+    # The entries the sweeps read, as separate arrays taken before the loop: under vmap
+    # each is then a contiguous (batch,) operand of the loop; read inside it from the
+    # batched (batch, m, m) matrix they were strided loads (the compass walker's sweeps
+    # took 1.5x as long, benchmarks/RESULTS.md "Walker throughput").
+    g = [[delassus[i, k] for k in range(m)] for i in range(m)]
+    off = [offset[i] for i in range(m)]
+    shut = [closed[i] for i in range(nc)]
+    mu = [friction[i] for i in range(nc)] if tangential else None
+    r_sweep = [r[i] for i in range(nc)]
 
     def xi(i, lam):
-        return sum(delassus[i, k] * lam[k] for k in range(m)) + offset[i]
+        return sum(g[i][k] * lam[k] for k in range(m)) + off[i]
 
     def sweep(_, lam):
         lam = list(lam)
         for i in range(nc):  # Gauss-Seidel: each update sees the ones before it
             if not tangential:
-                lam[i] = jnp.where(closed[i],
-                                   ct.normal_prox_update(lam[i], xi(i, lam), r[i]), 0.0)
+                lam[i] = jnp.where(shut[i],
+                                   ct.normal_prox_update(lam[i], xi(i, lam), r_sweep[i]), 0.0)
                 continue
             j = nc + i
-            g_nn, g_nt, g_tt = delassus[i, i], delassus[i, j], delassus[j, j]
+            g_nn, g_nt, g_tt = g[i][i], g[i][j], g[j][j]
             # ξ of this contact with its own impulses taken out
             c_n = xi(i, lam) - g_nn * lam[i] - g_nt * lam[j]
             c_t = xi(j, lam) - g_nt * lam[i] - g_tt * lam[j]
-            lam_n, lam_t = ct.coulomb_contact_solve(g_nn, g_nt, g_tt, c_n, c_t, friction[i])
+            lam_n, lam_t = ct.coulomb_contact_solve(g_nn, g_nt, g_tt, c_n, c_t, mu[i])
             # relaxation: α = 1 takes the block's solution; else step towards it and
             # project back on the friction cone
             lam_n, lam_t = ct.project_friction_cone(
                 lam[i] + relaxation * (lam_n - lam[i]),
-                lam[j] + relaxation * (lam_t - lam[j]), friction[i])
-            lam[i] = jnp.where(closed[i], lam_n, 0.0)
-            lam[j] = jnp.where(closed[i], lam_t, 0.0)
+                lam[j] + relaxation * (lam_t - lam[j]), mu[i])
+            lam[i] = jnp.where(shut[i], lam_n, 0.0)
+            lam[j] = jnp.where(shut[i], lam_t, 0.0)
         return lam
 
     lam = jax.lax.fori_loop(0, iterations, sweep, lam)

@@ -98,7 +98,12 @@ import jax.numpy as jnp
 from jaxbasin.mechanics import contacts as ct
 from jaxbasin.mechanics import lagrangian
 from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.simulate.timestepping import TimeStepSettings, TimeStepState, moreau_step
+from jaxbasin.simulate.timestepping import (
+    TimeStepSettings,
+    TimeStepState,
+    moreau_step,
+    small_dot,
+)
 from jaxbasin.systems.base import check_range
 
 #: Bits of ``TimeStepState.closed`` (and indices of the contacts).
@@ -204,15 +209,44 @@ class CompassContact:
     def law(self) -> ct.ContactLaw:
         return ct.ContactLaw(restitution_n=0.0, restitution_t=0.0, friction=self.friction)
 
+    def _momentum(self, q, v):
+        """``M(q) q' = Jᵀ M_bc J q'`` (4,), ``J`` by AD, the products written out (below)."""
+        jac = lagrangian.kinematics_jacobian(self.kinematics, q)  # (6, 4)
+        body_velocity = small_dot(jac, v)                          # (6,)
+        return small_dot(jac.T, self.body_mass(q.dtype) * body_velocity)
+
     def mass_matrix(self, q):
-        """``M(q)`` (4, 4), by AD of the kinematics (eq. 2.6)."""
-        return lagrangian.mass_matrix(self.kinematics, self.body_mass(q.dtype), q)
+        """``M(q) = Jᵀ M_bc J`` (4, 4), ``J`` by AD of the kinematics (eq. 2.6).
+
+        The same as ``lagrangian.mass_matrix`` up to rounding (the sum over the six body
+        coordinates is written out as multiply-adds): under ``vmap`` ``jac.T @ M_bc @ jac``
+        is a batched ``dot`` of 4×6 by 6×4 matrices, which XLA:CPU runs as a library call
+        matrix by matrix; with it and the dots of ``forces`` the vmapped walker step took
+        65 ms at a batch of 4096, 5× the rest of the step (benchmarks/RESULTS.md,
+        "Walker throughput")."""
+        jac = lagrangian.kinematics_jacobian(self.kinematics, q)  # (6, 4)
+        mj = self.body_mass(q.dtype)[:, None] * jac
+        terms = [jac[k][:, None] * mj[k][None, :] for k in range(jac.shape[0])]
+        return sum(terms[1:], terms[0])
 
     def forces(self, q, v, u=None):
         """``h = u - H(q, q')`` (4,): gravity, Coriolis and centrifugal terms by AD
-        (eq. 2.9), plus the generalized control ``u`` (``hip_torque``)."""
-        return lagrangian.smooth_forces(self.kinematics, self.body_mass(q.dtype), q, v,
-                                        gravity=self.gravity(q.dtype), applied=u)
+        (eq. 2.9), plus the generalized control ``u`` (``hip_torque``).
+
+        ``lagrangian.bias_forces``' formula, ``H = (M q')' q' - ½ ∂(q'ᵀ M q')/∂q + ∂P/∂q``
+        with the ``jvp`` and the gradients taken the same way, on ``_momentum``, whose
+        products are multiply-adds instead of batched dots (``mass_matrix``)."""
+        mass = self.body_mass(q.dtype)
+        weights = mass * self.gravity(q.dtype)
+
+        def momentum(qq):
+            return self._momentum(qq, v)
+
+        _, mass_dot_dq = jax.jvp(momentum, (q,), (v,))
+        d_kinetic = jax.grad(lambda qq: jnp.sum(v * momentum(qq)))(q)
+        d_potential = jax.grad(lambda qq: jnp.sum(self.kinematics(qq) * weights))(q)
+        h = -(mass_dot_dq - 0.5 * d_kinetic + d_potential)
+        return h if u is None else h + u
 
     def contact_heights(self, q):
         """Heights above the slope (l) of stance foot, swing foot and hip, ``(3,)``,
