@@ -2,7 +2,9 @@
 named configuration sequences, check each answer by direct simulation, and print the
 results as a markdown section (for benchmarks/RESULTS_balance.md).
 
-    python benchmarks/balance.py compass-contact [--out DIR] [--states 48] [--tries 8]
+    python benchmarks/balance.py compass-contact [--out DIR] [--states 48] [--depth 3]
+        [--continuations hold,guided] [--search random --tries 8] [--episodes N]
+        [--figure docs/figures/balance_evidence_states.png]
     python benchmarks/balance.py toy --from runs/balance-toy/balance.json   # format only
 
 ``--from`` formats a ``jaxbasin balance ... --json`` result instead of running.
@@ -32,13 +34,28 @@ def markdown(out: dict, command: str) -> str:
              "| subtask | basin cells | start cells | basin ∩ start |", "|---|---|---|---|"]
     lines += [f"| {r['label']} | {r['basin_cells']} | {r['start_cells']} | "
               f"{r.get('basin_start_cells', '-')} |" for r in out["subtasks"]]
+    first = out["sequences"][0]["evidence"]
+    fam = first.get("search", {})
+    if fam:
+        lines += ["", f"Search family: {fam['kind']}, depth {fam['depth']} over "
+                  f"{fam['actions']} actions ({fam['prefixes']} prefixes), continuations "
+                  f"{', '.join(map(str, fam['continuations']))}: "
+                  f"{fam['sequences_per_state']} sequences per state, each transition within "
+                  f"{fam['horizon']} decisions."]
     lines += ["", "| sequence | possible | cells | realised / checked (possible) | "
-              "realised / checked (impossible) | tries per state |", "|---|---|---|---|---|---|"]
+              "realised / checked (impossible) | precision | recall | misses of 'possible' |",
+              "|---|---|---|---|---|---|---|---|"]
+
+    def fmt(v):
+        return "-" if v is None else f"{v:.2f}"
+
     for s in out["sequences"]:
         e = s["evidence"]
+        miss = "; ".join(f"{k} ×{v}" for k, v in e.get("misses_possible", {}).items()) or "-"
         lines.append(f"| {s['name']} `{s['sequence']}` | {s['possible']} | {len(s['cells'])} "
                      f"| {e['realised_possible']} / {e['checked_possible']} | "
-                     f"{e['realised_impossible']} / {e['checked_impossible']} | {e['tries']} |")
+                     f"{e['realised_impossible']} / {e['checked_impossible']} | "
+                     f"{fmt(e.get('precision'))} | {fmt(e.get('recall'))} | {miss} |")
     if "uses" in out:
         u = out["uses"]
         lines += ["", f"§6.3.1 from {u['starts']} starts in `{u['config']}`, "
@@ -59,6 +76,11 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None)
     p.add_argument("--states", default="48")
     p.add_argument("--tries", default="8")
+    p.add_argument("--search", default="exhaustive")
+    p.add_argument("--depth", default="3")
+    p.add_argument("--continuations", default="hold,guided")
+    p.add_argument("--figure", default=None,
+                   help="also draw the sampled 'possible' states over the cells (PNG path)")
     p.add_argument("--episodes", default=None)
     p.add_argument("--q-episodes", default=None)
     args = p.parse_args(argv)
@@ -70,7 +92,8 @@ def main(argv=None) -> int:
         from jaxbasin.cli import main as cli_main
 
         cmd = ["balance", args.system, "--states", args.states, "--tries", args.tries,
-               "--out", args.out or f"runs/balance-{args.system}"]
+               "--search", args.search, "--depth", args.depth, "--continuations",
+               args.continuations, "--out", args.out or f"runs/balance-{args.system}"]
         for opt, val in (("--episodes", args.episodes), ("--q-episodes", args.q_episodes)):
             if val is not None:
                 cmd += [opt, val]
@@ -83,7 +106,44 @@ def main(argv=None) -> int:
                                "balance.json")) as fh:
             out = json.load(fh)
     sys.stdout.write(markdown(out, command))
+    if args.figure:
+        evidence_states_figure(out, args.figure)
     return 0
+
+
+def evidence_states_figure(out: dict, path: str) -> None:
+    """Per sequence with sampled 'possible' states: the states on the (θ, θ') plane of the
+    base grid (cell edges drawn), marked by how the furthest searched sequences ended."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    seqs = [s for s in out["sequences"] if s["evidence"].get("features_possible")]
+    fig, axes = plt.subplots(1, len(seqs), figsize=(4.2 * len(seqs), 3.8), squeeze=False)
+    edges = out.get("grid_edges")
+    for ax, s in zip(axes[0], seqs, strict=True):
+        e = s["evidence"]
+        f = np.asarray(e["features_possible"])
+        ends = e["furthest_possible"]
+        for lab in sorted(set(ends), key=lambda x: (x != "realised", x)):
+            sel = np.asarray([x == lab for x in ends])
+            ax.scatter(f[sel, 0], f[sel, 2], s=14, label=f"{lab} ({sel.sum()})",
+                       marker="o" if lab == "realised" else "x")
+        if edges:
+            for x in edges[0]:
+                ax.axvline(x, color="0.85", lw=0.6, zorder=0)
+            for y in edges[2]:
+                ax.axhline(y, color="0.85", lw=0.6, zorder=0)
+        lo, hi = f.min(axis=0), f.max(axis=0)
+        ax.set_xlim(lo[0] - 0.1, hi[0] + 0.1)
+        ax.set_ylim(lo[2] - 0.3, hi[2] + 0.3)
+        ax.set_xlabel("θ (rad)")
+        ax.set_ylabel("θ' (rad/τ)")
+        ax.set_title(f"{s['name']} {s['sequence']}: called possible", fontsize=8)
+        ax.legend(fontsize=6, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 if __name__ == "__main__":

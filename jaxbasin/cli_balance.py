@@ -2,7 +2,9 @@
 
     jaxbasin balance compass-contact [--sequence xxo,oxo,xxo] [--out DIR] [--json]
                      [--episodes N] [--horizon H] [--grid 8,6,6,6] [--q-episodes N]
-                     [--states N] [--tries R] [--seed S] [--no-figures] [--no-demos]
+                     [--states N] [--search exhaustive|random] [--depth D]
+                     [--continuations hold,guided] [--tries R] [--seed S]
+                     [--no-figures] [--no-demos]
 
 Learns the M-tables of all subtasks (one per transition between non-fall contact
 configurations: 16 for the three-contact compass walker) in one batched run, answers the
@@ -30,6 +32,17 @@ def _counts(text: str) -> tuple[int, ...]:
     return vals
 
 
+def _search(args):
+    """The evidence's search family (``jaxbasin.balance.evidence.Search``) from the CLI."""
+    from jaxbasin.balance.evidence import Search
+
+    if getattr(args, "search", "exhaustive") == "random":
+        return Search.randomized(args.tries)
+    conts = tuple(int(c) if c.strip().isdigit() else c.strip()
+                  for c in args.continuations.split(",") if c.strip())
+    return Search.exhaustive(args.depth, conts)
+
+
 def add_balance_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``balance`` sub-command on an ``add_subparsers()`` object."""
     from jaxbasin.experiments.balance import PROBLEMS
@@ -50,8 +63,17 @@ def add_balance_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--grid", default=None, help="cells per axis of the subtasks' grid")
     p.add_argument("--states", type=positive_int, default=64,
                    help="sampled states per verdict in the evidence (default 64)")
+    p.add_argument("--search", choices=("exhaustive", "random"), default="exhaustive",
+                   help="evidence search: every action sequence of the first --depth "
+                        "decisions, each followed by each --continuations (default), or "
+                        "--tries random / table-guided sequences")
+    p.add_argument("--depth", type=nonnegative_int, default=3,
+                   help="decisions searched exhaustively (default 3)")
+    p.add_argument("--continuations", default="hold,guided",
+                   help="what follows the exhaustive prefix: hold, guided, random or action "
+                        "indices, comma-separated (default hold,guided)")
     p.add_argument("--tries", type=positive_int, default=16,
-                   help="simulated action sequences per sampled state (default 16)")
+                   help="random search: action sequences per sampled state (default 16)")
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--out", default=None, help="output folder (default runs/balance-SYSTEM)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -80,6 +102,7 @@ def run_balance_cli(args, log=None) -> dict:
         sequences = {"requested": args.sequence}
     else:
         sequences = prob.sequences
+    search = _search(args)
     episodes = args.episodes or prob.episodes
     horizon = args.horizon or prob.horizon
     q_episodes = prob.q_episodes if args.q_episodes is None else args.q_episodes
@@ -88,11 +111,13 @@ def run_balance_cli(args, log=None) -> dict:
         f"{episodes} M episodes, {q_episodes} Q episodes, horizon {horizon}) ...")
     tables, data = br.run_balance(task, sequences, episodes, horizon, batch=prob.batch,
                                   q_episodes=q_episodes, n_states=args.states,
-                                  tries=args.tries, seed=args.seed)
+                                  tries=args.tries, seed=args.seed, search=search)
     out = {"system": prob.name, "labels": "x closed, o open; contacts in the order "
            + ", ".join(task.space.names[k] for k in task.space.order)
            if task.space.names else "x closed, o open",
-           "fall_configurations": [task.space.label(b) for b in task.space.falls], **data}
+           "fall_configurations": [task.space.label(b) for b in task.space.falls],
+           "grid_edges": [np.asarray(e).round(6).tolist() for e in task.base_grid.edges],
+           **data}
     first = data["sequences"][0]
     out.update({"sequence": first["sequence"], "possible": first["possible"],
                 "cells": first["cells"], "cell_centres": first["cell_centres"],
@@ -146,7 +171,7 @@ def cmd_balance(args) -> int:
         print(f"{s['name']} {s['sequence']}: {verdict} from {len(s['cells'])} cells; "
               f"realised {e['realised_possible']}/{e['checked_possible']} of 'possible', "
               f"{e['realised_impossible']}/{e['checked_impossible']} of 'impossible' "
-              f"({e['tries']} tries each)")
+              f"({e['tries']} sequences each)")
     if "uses" in out:
         u = out["uses"]
         print("fall rates: " + ", ".join(f"{k} {u[k]['fall_rate']:.2f}"

@@ -12,8 +12,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxbasin.balance import evidence as ev
 from jaxbasin.balance import policies
-from jaxbasin.balance.evidence import realise, sample_states
+from jaxbasin.balance.evidence import Search, realise, sample_states
 from jaxbasin.balance.modes import ModeSpace
 from jaxbasin.balance.queries import check_configurations, subtask_basins
 from jaxbasin.balance.subtasks import learn_subtasks
@@ -230,10 +231,49 @@ def test_recovery_matches_loop(tables):
     assert not policies.recovery_rollout(tables, pushed, feats, acts, np.inf)["switched"].any()
 
 
+#: One family for the evidence tests (one compiled search): every prefix of 2 decisions
+#: followed by holding its last action, by action 0, or by the tables' guidance.
+_FAMILY = Search.exhaustive(2, ("hold", 0, "guided"))
+
+
 def test_realise_refuses_states_of_another_configuration(tables):
     ans = check_configurations(tables, "xo,xo")
-    flight, _ = sample_states(tables, 0, 8)   # 'oo' states cannot start 'xo,xo'
-    assert (realise(tables, ans, flight, tries=4, horizon=5) == 0).all()
+    flight, _ = sample_states(tables, 0, 3)   # 'oo' states cannot start 'xo,xo'
+    assert (realise(tables, ans, flight, horizon=5, search=_FAMILY) == 0).all()
+
+
+def test_search_family_enumerates_every_prefix():
+    fam = Search.exhaustive(3, ("hold", 2))
+    codes = fam.codes(4)
+    assert len(codes) == fam.size(4) == 2 * 4 ** 3
+    seqs = [tuple(int(ev.prefix_action(p, t, 3, 4)) for t in range(3)) for p, c in codes
+            if c == ev.HOLD]
+    assert seqs == list(itertools.product(range(4), repeat=3))
+    assert [c for _, c in codes] == [ev.HOLD] * 64 + [2] * 64
+    assert Search.randomized(4).codes(6) == ((0, ev.RANDOM), (0, ev.GUIDED)) * 2
+    d = fam.describe(4, 7)
+    assert (d["kind"], d["depth"], d["prefixes"], d["sequences_per_state"]) == (
+        "exhaustive", 3, 64, 128)
+    with pytest.raises(ValueError, match="hold"):
+        Search(0, ("hold",))
+    with pytest.raises(ValueError, match="continuation"):
+        Search(1, ("greedy",)).codes(3)
+
+
+@pytest.mark.parametrize("sequence", ["xo,oo,xo", "xo,xo"])
+def test_exhaustive_search_matches_python_loops(tables, sequence):
+    """The vmapped search against plain loops over states, members and decisions."""
+    ans = check_configurations(tables, sequence)
+    inners, _ = sample_states(tables, ans.sequence[0] == "xo" and 1 or 0, 3, seed=2)
+    got = ev.realise_members(tables, ans, inners, 5, _FAMILY, seed=3)
+    ref = ev.realise_members_np(tables, ans, inners, 5, _FAMILY, seed=3)
+    np.testing.assert_array_equal(got, ref)
+    assert got.shape == (3, _FAMILY.size(tables.task.n_actions))
+    assert got.any() and not got.all()   # the family tells states and sequences apart
+    oc = ev.realise_outcomes(tables, ans, inners, 5, _FAMILY, seed=3)
+    np.testing.assert_array_equal(oc["reason"] == 1, got)
+    assert set(np.unique(oc["reason"])) <= {1, -1, -2}
+    assert (oc["stage"][got] == len(ans.subtasks) - 1).all()
 
 
 def test_basins_read_from_start_rows(tables):

@@ -65,9 +65,11 @@ def basin_projections(tables: SubtaskTables, axes=(0, 1)) -> np.ndarray:
 
 
 def answer_sequences(tables: SubtaskTables, sequences: dict, n_states: int = 64,
-                     tries: int = 16, horizon: int = 16, seed: int = 0) -> list:
+                     tries: int = 16, horizon: int = 16, seed: int = 0,
+                     search: ev.Search | None = None) -> list:
     """Answer each named configuration sequence (Algorithm 6.1) and gather its evidence
-    (``evidence.sequence_evidence``). Returns one dict per sequence: ``name``,
+    (``evidence.sequence_evidence`` with the ``search`` family, or without one the
+    randomized search of ``tries`` sequences). Returns one dict per sequence: ``name``,
     ``sequence``, ``subtasks`` (labels), ``possible``, ``cells`` (base cells of the first
     configuration from which it is possible), ``cell_centres`` (their centres on the base
     grid), ``reduced_goal_cells`` per subtask, and ``evidence``."""
@@ -75,7 +77,8 @@ def answer_sequences(tables: SubtaskTables, sequences: dict, n_states: int = 64,
     out = []
     for name, seq in sequences.items():
         ans = check_configurations(tables, seq)
-        evd = ev.sequence_evidence(tables, ans, n_states, tries, horizon, seed)
+        evd = ev.sequence_evidence(tables, ans, n_states, tries, horizon, seed,
+                                   search=search)
         out.append({
             "name": name, "sequence": ",".join(ans.sequence),
             "subtasks": [tables.task.space.transition_label(k) for k in ans.subtasks],
@@ -135,7 +138,8 @@ def trajectory_demo(tables: SubtaskTables, inner, ref_actions, push, bound: floa
 
 def run_balance(task: ModeTask, sequences: dict, episodes: int, horizon: int,
                 batch: int = 1024, q_episodes: int = 0, n_states: int = 64, tries: int = 16,
-                seed: int = 0) -> tuple[SubtaskTables, dict]:
+                seed: int = 0, search: ev.Search | None = None
+                ) -> tuple[SubtaskTables, dict]:
     """Learn, summarise and answer (the CLI's JSON without the demos): returns the tables
     and a dict with ``subtasks``, ``sequences``, ``timings``, ``sizes``."""
     t0 = time.perf_counter()
@@ -143,7 +147,7 @@ def run_balance(task: ModeTask, sequences: dict, episodes: int, horizon: int,
                             q_episodes=q_episodes)
     t1 = time.perf_counter()
     summary = subtask_summary(tables)
-    answers = answer_sequences(tables, sequences, n_states, tries, horizon, seed)
+    answers = answer_sequences(tables, sequences, n_states, tries, horizon, seed, search)
     t2 = time.perf_counter()
     data = {"subtasks": summary, "sequences": answers,
             "sizes": {"subtasks": task.n_subtasks, "base_cells": task.n_base,
@@ -151,5 +155,6 @@ def run_balance(task: ModeTask, sequences: dict, episodes: int, horizon: int,
                       "q_episodes": tables.q_episodes, "horizon": horizon,
                       "m_table_bytes": int(tables.m.nbytes)},
             "timings": {"learn_s": t1 - t0, "m_loop_s": tables.m_seconds,
+                        "m_compile_s": tables.m_compile_seconds,
                         "q_loop_s": tables.q_seconds, "answers_s": t2 - t1}}
     return tables, data

@@ -259,7 +259,8 @@ class ModeTask:
 class SubtaskTables:
     """The learned tables of all subtasks (NumPy): ``m`` (K · n_base, A, W) uint32 and, if
     learned, ``q`` (K · n_base, A) float32 with its basin threshold ``eps``; the task, and
-    timings (``m_seconds``, ``q_seconds``: the compiled learning loops alone)."""
+    timings (``m_seconds``, ``q_seconds``: the compiled learning loops alone;
+    ``m_compile_seconds``: the M loop's compilation)."""
 
     task: ModeTask
     m: np.ndarray
@@ -269,6 +270,7 @@ class SubtaskTables:
     q_episodes: int = 0
     m_seconds: float = 0.0
     q_seconds: float = 0.0
+    m_compile_seconds: float = 0.0
 
     def m_of(self, k: int) -> np.ndarray:
         return self.m[self.task.rows(k)]
@@ -294,7 +296,8 @@ def learn_subtasks(task: ModeTask, episodes: int, horizon: int, batch: int = 204
 
     res = learn_mtable(task, MConfig(horizon=horizon, batch=min(batch, episodes)), episodes,
                        seed=seed, devices=devices)
-    out = SubtaskTables(task, res.m, m_episodes=res.episodes, m_seconds=res.seconds)
+    out = SubtaskTables(task, res.m, m_episodes=res.episodes, m_seconds=res.seconds,
+                        m_compile_seconds=res.compile_seconds)
     if q_episodes:
         cfg = q_config or QConfig(horizon=horizon, batch=min(batch, q_episodes))
         qr = learn(task, cfg, q_episodes, seed=seed, devices=devices)
