@@ -71,6 +71,8 @@ second order); ``tests/test_multilink.py`` measures it against float64.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -335,8 +337,24 @@ class _Walker:
         return self.torque_patterns()
 
 
+@dataclasses.dataclass(frozen=True)
+class _WalkerParameters:
+    """The parameters both walkers share (documented in ``FourLinkWalker``)."""
+
+    body_mass: float = static_field(anth.DEFAULT_MASS)
+    height: float = static_field(anth.DEFAULT_HEIGHT)
+    friction: float = 0.8
+    restitution: float = 0.0
+    hold_stiffness: float = 800.0
+    hold_damping: float = 10.0
+    stance_angle: float = 0.15
+    hip_torque: float = 60.0
+    fall_contacts: bool = static_field(True)
+    segment_source: str = static_field(anth.SOURCE)
+
+
 @pytree_dataclass
-class FourLinkWalker(_Walker):
+class FourLinkWalker(_Walker, _WalkerParameters):
     """The four-link walker (thesis Fig. 2.3): torso, two thighs, two shanks with point feet.
 
     Args:
@@ -354,17 +372,6 @@ class FourLinkWalker(_Walker):
         to ``fallen`` (module docstring, "Fall contacts as sensors").
       segment_source: the anthropometric table (static; for ``jaxbasin systems``).
     """
-
-    body_mass: float = static_field(anth.DEFAULT_MASS)
-    height: float = static_field(anth.DEFAULT_HEIGHT)
-    friction: float = 0.8
-    restitution: float = 0.0
-    hold_stiffness: float = 800.0
-    hold_damping: float = 10.0
-    stance_angle: float = 0.15
-    hip_torque: float = 60.0
-    fall_contacts: bool = static_field(True)
-    segment_source: str = static_field(anth.SOURCE)
 
     n_dof = 7
     contact_names = FOUR_LINK_CONTACTS
@@ -437,7 +444,7 @@ class FourLinkWalker(_Walker):
 
 
 @pytree_dataclass
-class SevenLinkWalker(_Walker):
+class SevenLinkWalker(_Walker, _WalkerParameters):
     """The seven-link walker (thesis Fig. 2.4): the four-link walker with feet, each with a
     heel and a toe contact, on ankle joints (module docstring).
 
@@ -446,19 +453,9 @@ class SevenLinkWalker(_Walker):
     ``ankle_damping`` (N m s/rad, default 0.5), ours (see ``_joint_gains``).
     """
 
-    body_mass: float = static_field(anth.DEFAULT_MASS)
-    height: float = static_field(anth.DEFAULT_HEIGHT)
-    friction: float = 0.8
-    restitution: float = 0.0
-    hold_stiffness: float = 800.0
-    hold_damping: float = 10.0
-    stance_angle: float = 0.15
-    hip_torque: float = 60.0
     ankle_torque: float = 30.0
     ankle_stiffness: float = 40.0
     ankle_damping: float = 0.5
-    fall_contacts: bool = static_field(True)
-    segment_source: str = static_field(anth.SOURCE)
 
     n_dof = 9
     contact_names = SEVEN_LINK_CONTACTS
