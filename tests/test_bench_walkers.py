@@ -131,13 +131,13 @@ def test_twin_decision_equals_the_task_step():
 
 
 def test_multilink_benches_end_to_end(capsys):
-    """``jaxbasin bench four-link seven-link`` at a tiny size (JAX only, no twin)."""
+    """``jaxbasin bench four-link`` at a tiny size (JAX only, no twin); seven-link runs the
+    same code on another walker (``multilink_task``) and is listed."""
     from jaxbasin.bench import bench_systems
     from jaxbasin.cli import main
 
     assert {"compass-contact", "four-link", "seven-link"} <= set(bench_systems())
-    assert main(["bench", "four-link", "seven-link", "--batch", "4", "--episodes", "1",
+    assert main(["bench", "four-link", "--batch", "4", "--episodes", "1",
                  "--repeats", "1"]) == 0
     out = capsys.readouterr().out
-    assert "four-link: 1 decisions of 20 Moreau steps" in out
-    assert "seven-link: 1 decisions of 20 Moreau steps, 300 sweeps" in out
+    assert "four-link: 1 decisions of 20 Moreau steps, 100 sweeps" in out

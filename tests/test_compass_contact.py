@@ -291,42 +291,37 @@ def test_walking_reports_contacts_every_step():
 
 
 def test_vmap_over_thousands_equals_the_per_instance_loop():
-    w = CompassContact()
-    settings = walker_settings(dt=5e-3)
-    n = 2048
-    rng = np.random.default_rng(3)
-    theta = rng.uniform(0.05, 0.5, n).astype(np.float32)
-    q, v = w.slice_to_state(jnp.asarray(theta), jnp.asarray(-theta * rng.uniform(0.5, 1.5, n),
-                                                              jnp.float32))
-    q = q.at[:, 2].add(-jnp.asarray(rng.uniform(0, 0.6, n), jnp.float32))  # some past apex
-    q = q.at[::3, 1].add(0.004)  # every third in the air: lands within the 5 steps or not
-    torque = jnp.asarray(rng.uniform(-10, 10, n), jnp.float32)
-
-    def one(q_, v_, t_):
-        s = WalkerState(ts.initial_state(w, q_, v_), jnp.asarray(True))
-        u = w.hip_torque(t_)
-        s = jax.lax.fori_loop(0, 5, lambda _, s: walker_step(w, settings, s, u)[0], s)
-        return s.ts.q, s.ts.v, s.ts.closed, s.ts.impulse_n
-
-    @jax.jit
-    def both(q, v, t):
-        return jax.vmap(one)(q, v, t), jax.lax.map(lambda a: one(*a), (q, v, t))
-
-    batched, looped = both(q, v, torque)
-    # The two programs may order float32 operations differently (XLA fuses the batched one
-    # its own way), and the light feet (β = 1e-5, M's condition ~1e5) amplify rounding:
-    # the reference for "equal" is the float32 error itself, against the same run in
-    # float64. Per coordinate, vmap and loop must differ by no more than either differs
-    # from float64; the contact modes must be the same exactly.
+    """2048 walkers, 5 steps, random torques, a third of them in the air: vmap against a
+    loop over the instances (``lax.map``), in float64. (In float32 the two programs may
+    order operations differently, XLA fusing the batched one its own way, and the light
+    feet, β = 1e-5 with M's condition ~1e5, amplify that rounding to ~5e-6 in the base
+    position, itself below float32's error against float64, 3e-5.)"""
     with jax.enable_x64(True):
-        exact = jax.jit(jax.vmap(one))(*(jnp.asarray(np.asarray(a), jnp.float64)
-                                          for a in (q, v, torque)))
-    np.testing.assert_array_equal(np.asarray(batched[2]), np.asarray(looped[2]))
-    np.testing.assert_array_equal(np.asarray(batched[2]), np.asarray(exact[2]))
-    for k in (0, 1, 3):  # q, v, impulse_n
-        a, b, ref = (np.asarray(x[k], np.float64) for x in (batched, looped, exact))
-        rounding = np.maximum(np.abs(a - ref).max(axis=0), np.abs(b - ref).max(axis=0))
-        assert np.all(np.abs(a - b).max(axis=0) <= rounding + 1e-12)
+        w = CompassContact()
+        settings = walker_settings(dt=5e-3)
+        n = 2048
+        rng = np.random.default_rng(3)
+        theta = rng.uniform(0.05, 0.5, n)
+        q, v = w.slice_to_state(jnp.asarray(theta),
+                                jnp.asarray(-theta * rng.uniform(0.5, 1.5, n)))
+        q = q.at[:, 2].add(-jnp.asarray(rng.uniform(0, 0.6, n)))  # some past apex
+        q = q.at[::3, 1].add(0.004)  # every third in the air: lands within the 5 steps or not
+        torque = jnp.asarray(rng.uniform(-10, 10, n))
+
+        def one(q_, v_, t_):
+            s = WalkerState(ts.initial_state(w, q_, v_), jnp.asarray(True))
+            u = w.hip_torque(t_, q_.dtype)
+            s = jax.lax.fori_loop(0, 5, lambda _, s: walker_step(w, settings, s, u)[0], s)
+            return s.ts.q, s.ts.v, s.ts.closed, s.ts.impulse_n
+
+        @jax.jit
+        def both(q, v, t):
+            return jax.vmap(one)(q, v, t), jax.lax.map(lambda a: one(*a), (q, v, t))
+
+        batched, looped = both(q, v, torque)
+        assert batched[0].dtype == jnp.float64
+    for a, b in zip(batched, looped, strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-9, atol=1e-10)
     assert len(np.unique(np.asarray(batched[2]))) > 1  # several contact modes in the batch
 
 
