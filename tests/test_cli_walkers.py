@@ -111,11 +111,14 @@ def test_gait_compass_walker_matches_scipy(capsys, scipy_gait):
 
 
 def test_gait_compass_contact_near_the_ode_gait(capsys, scipy_gait):
-    """The time-stepped walker's gait (default dt 1e-3 τ) within 1e-2 of the ODE walker's.
-    Started near it with a few iterations to keep the test short (the map is compiled once
-    for the iteration and the finite differences)."""
+    """The time-stepped walker's gait (default dt 1e-3 τ) within 1e-2 of the ODE walker's,
+    found from a guess 3e-2 away from it (the averaged iteration contracts by ~0.5 per
+    step, so 8 iterations end within ~1e-4 of the fixed point; the map is compiled once for
+    the iteration and the finite differences)."""
     z, period, ev = scipy_gait
-    g = _gait_json(capsys, "compass-contact", "--guess", "0.2,-0.2", "--max-iter", "4")
+    guess = (0.23, -0.23)
+    assert abs(guess[0] - z[0]) > 2e-2 and abs(guess[1] - z[1]) > 2e-2
+    g = _gait_json(capsys, "compass-contact", "--guess", "0.23,-0.23", "--max-iter", "8")
     assert g["dt"] == 1e-3
     assert abs(g["theta"] - z[0]) < 1e-2 and abs(g["dtheta"] - z[1]) < 1e-2
     assert abs(g["period"] - period) < 5e-2
