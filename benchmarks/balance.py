@@ -1,6 +1,6 @@
 """The evidence run of the balance subtasks (thesis §6.3; docs/balance.md): learn, answer the
 named configuration sequences, check each answer by direct simulation, and print the
-results as a markdown section (for benchmarks/RESULTS_balance.md).
+results as a markdown section (for the balance section of benchmarks/RESULTS.md).
 
     python benchmarks/balance.py compass-contact [--out DIR] [--states 48] [--depth 3]
         [--continuations hold,guided] [--search random --tries 8] [--episodes N]
