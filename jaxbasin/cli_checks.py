@@ -267,3 +267,17 @@ def read_json(path, what: str):
 __all__ = ["available_memory", "check_learn_size", "check_seed", "dumps", "finite_float",
            "learn_footprint", "positive_int", "prepare_out", "read_json", "seed_int", "warn",
            "write_json"]
+
+
+def check_time_span(dt: float, t_final: float, dt_range, t_final_range, max_steps: int) -> None:
+    """``--dt`` and ``--t-final`` of a simulation: each finite and in its ``(low, high]``
+    range, ``dt <= t_final``, at most ``max_steps`` steps; ValueError naming the option."""
+    for name, value, (low, high) in (("--dt", dt, dt_range),
+                                     ("--t-final", t_final, t_final_range)):
+        if not math.isfinite(value) or not low < value <= high:
+            raise ValueError(f"{name} must be in ({low:g}, {high:g}], got {value!r}")
+    if dt > t_final:
+        raise ValueError(f"--dt {dt:g} must not exceed --t-final {t_final:g}")
+    if t_final / dt > max_steps:
+        raise ValueError(f"--t-final / --dt = {t_final / dt:.3g} steps; at most "
+                         f"{max_steps:,} (raise --dt or lower --t-final)")

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxbasin.cli_checks import check_time_span
+
 DEFAULT_OUT = "runs/two-carts"
 DT_RANGE = (0.0, 0.1)  # (low open, high closed], s
 T_FINAL_RANGE = (0.0, 1e4)
@@ -58,17 +60,7 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
 
 def check_two_carts_args(args) -> None:
     """ValueError naming the option and its allowed range."""
-    import math
-
-    for name, value, (low, high) in (("--dt", args.dt, DT_RANGE),
-                                     ("--t-final", args.t_final, T_FINAL_RANGE)):
-        if not math.isfinite(value) or not low < value <= high:
-            raise ValueError(f"{name} must be in ({low:g}, {high:g}], got {value!r}")
-    if args.dt > args.t_final:
-        raise ValueError(f"--dt {args.dt:g} must not exceed --t-final {args.t_final:g}")
-    if args.t_final / args.dt > MAX_STEPS:
-        raise ValueError(f"--t-final / --dt = {args.t_final / args.dt:.3g} steps; at most "
-                         f"{MAX_STEPS:,} (raise --dt or lower --t-final)")
+    check_time_span(args.dt, args.t_final, DT_RANGE, T_FINAL_RANGE, MAX_STEPS)
 
 
 def cmd_simulate_two_carts(args) -> int:

@@ -23,10 +23,11 @@ experiments run them. A thin layer over ``jaxbasin.experiments.push_recovery`` a
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
+
+from jaxbasin.cli_checks import check_time_span
 
 DT_RANGE = (0.0, 0.1)  # (low open, high closed]
 T_FINAL_RANGE = (0.0, 1e4)
@@ -91,15 +92,7 @@ def parse_state(text: str | None, walker) -> tuple[np.ndarray, np.ndarray] | Non
 
 def check_walker_args(args) -> None:
     """ValueError naming the option and its allowed range."""
-    for name, value, (low, high) in (("--dt", args.dt, DT_RANGE),
-                                     ("--t-final", args.t_final, T_FINAL_RANGE)):
-        if not math.isfinite(value) or not low < value <= high:
-            raise ValueError(f"{name} must be in ({low:g}, {high:g}], got {value!r}")
-    if args.dt > args.t_final:
-        raise ValueError(f"--dt {args.dt:g} must not exceed --t-final {args.t_final:g}")
-    if args.t_final / args.dt > MAX_STEPS:
-        raise ValueError(f"--t-final / --dt = {args.t_final / args.dt:.3g} steps; at most "
-                         f"{MAX_STEPS:,} (raise --dt or lower --t-final)")
+    check_time_span(args.dt, args.t_final, DT_RANGE, T_FINAL_RANGE, MAX_STEPS)
 
 
 def simulate(name: str, walker, state, dt: float, t_final: float) -> tuple[dict, object]:

@@ -11,8 +11,8 @@ import json
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from scipy.optimize import root
+from walker_oracle import passive_step_map
 
 from jaxbasin.cli import main
 
@@ -20,25 +20,10 @@ GAMMA = 0.009
 
 
 def scipy_step(z, gamma=GAMMA):
-    """The ODE walker's step map written independently of the library (Garcia et al. 1998,
-    as tests/test_compass_walker.py's, at rtol = atol = 1e-12): post-strike (θ, θ') to the
-    next one, and the step's period."""
-
-    def rhs(t, y):
-        th, ph, dth, dph = y
-        return [dth, dph, np.sin(th - gamma),
-                np.sin(th - gamma) + np.sin(ph) * (dth**2 - np.cos(th - gamma))]
-
-    def crossing(t, y):  # φ - 2θ crossing upward; a strike where θ < 0 and φ < 0
-        return y[1] - 2 * y[0]
-
-    crossing.direction = 1
-    th, dth = z
-    y0 = [th, 2 * th, dth, (1 - np.cos(2 * th)) * dth]
-    sol = solve_ivp(rhs, (0, 8), y0, events=crossing, rtol=1e-12, atol=1e-12, max_step=0.05)
-    t_ev, y = next((t, y) for t, y in zip(sol.t_events[0], sol.y_events[0], strict=True)
-                   if y[0] < 0 and y[1] < 0)
-    return np.array([-y[0], np.cos(2 * y[0]) * y[2]]), t_ev
+    """The ODE walker's step map written independently of the library
+    (``walker_oracle.passive_step_map``, as tests/test_compass_walker.py's, at
+    rtol = atol = 1e-12): post-strike (θ, θ') to the next one, and the step's period."""
+    return passive_step_map(z, gamma, rtol=1e-12, max_step=0.05)
 
 
 @pytest.fixture(scope="module")

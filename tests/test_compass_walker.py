@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from walker_oracle import passive_step_map
 
 from jaxbasin.experiments.gait import find_period_one_gait, step_map
 from jaxbasin.simulate import initial_state, integrate, integrate_until_stop
@@ -16,26 +16,8 @@ GAMMA = 0.009
 
 def scipy_step(z, gamma=GAMMA):
     """Reference step map written independently of the library: solve_ivp, rtol 1e-11,
-    max_step 0.01 (docs/systems.md, "Compass walker": near the basin edge φ - 2θ dips below
-    zero for < 0.1 τ)."""
-
-    def rhs(t, y):
-        th, ph, dth, dph = y
-        return [dth, dph, np.sin(th - gamma),
-                np.sin(th - gamma) + np.sin(ph) * (dth**2 - np.cos(th - gamma))]
-
-    def crossing(t, y):  # φ - 2θ crossing upward; kept only where θ < 0 and φ < 0
-        return y[1] - 2 * y[0]
-
-    crossing.direction = 1
-    th, dth = z
-    y0 = [th, 2 * th, dth, (1 - np.cos(2 * th)) * dth]
-    sol = solve_ivp(rhs, (0, 8), y0, events=crossing, rtol=1e-11, atol=1e-12, max_step=0.01)
-    strikes = [(t, y) for t, y in zip(sol.t_events[0], sol.y_events[0], strict=True)
-               if y[0] < 0 and y[1] < 0]
-    t_ev, y = strikes[0]
-    c2 = np.cos(2 * y[0])
-    return np.array([-y[0], c2 * y[2]]), t_ev
+    max_step 0.01 (``walker_oracle.passive_step_map``)."""
+    return passive_step_map(z, gamma, rtol=1e-11, max_step=0.01)
 
 
 @pytest.fixture(scope="module")

@@ -75,3 +75,28 @@ def episode(y0, torques, interval, slope=0.009, lift_off=True):
         if status != RUNNING:
             return status, t
     return RUNNING, t
+
+
+def passive_step_map(z, gamma=0.009, rtol=1e-11, max_step=0.01):
+    """The passive walker's step map by scipy (Garcia et al. 1998; the model's equations, no
+    library code): post-strike (θ, θ') to the next post-strike state, and the step's period
+    (τ). The strike is the first upward crossing of φ - 2θ with θ < 0 and φ < 0, located by
+    ``solve_ivp`` at ``rtol`` (atol 1e-12) and ``max_step`` (near the basin edge φ - 2θ dips
+    below zero for < 0.1 τ, docs/systems.md, "Compass walker")."""
+
+    def rhs(t, y):
+        th, ph, dth, dph = y
+        return [dth, dph, np.sin(th - gamma),
+                np.sin(th - gamma) + np.sin(ph) * (dth**2 - np.cos(th - gamma))]
+
+    def crossing(t, y):  # φ - 2θ crossing upward; kept only where θ < 0 and φ < 0
+        return y[1] - 2 * y[0]
+
+    crossing.direction = 1
+    th, dth = z
+    y0 = [th, 2 * th, dth, (1 - np.cos(2 * th)) * dth]
+    sol = solve_ivp(rhs, (0, 8), y0, events=crossing, rtol=rtol, atol=1e-12,
+                    max_step=max_step)
+    t_ev, y = next((t, y) for t, y in zip(sol.t_events[0], sol.y_events[0], strict=True)
+                   if y[0] < 0 and y[1] < 0)
+    return np.array([-y[0], np.cos(2 * y[0]) * y[2]]), t_ev

@@ -28,8 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.basins.references import walker_actuated_bound, walker_passive_reference
-from jaxbasin.experiments.basins import Setup, raster
+from jaxbasin.experiments.basins import Setup
+from jaxbasin.experiments.compass_walker import LABELS, slice_reference
 from jaxbasin.experiments.gait import step_map as _ode_step_map
 from jaxbasin.experiments.problem import Problem, register
 from jaxbasin.learn.config import QConfig
@@ -50,10 +50,6 @@ from jaxbasin.systems.compass_contact import (
 )
 from jaxbasin.systems.compass_walker import THESIS_INTERVAL, THESIS_TORQUES, CompassWalker
 from jaxbasin.tasks.contract import GridTask
-
-#: Where the basins are read (the ODE walker's window, Fig. 5.5–5.8).
-WALKER_WINDOW = ((0.0, 0.8), (-1.2, 0.0))
-LABELS = {"theta": "θ (rad)", "dtheta": "θ' (rad/τ)"}
 
 
 def walker_outcome(walker: CompassContact | None = None):
@@ -477,16 +473,10 @@ def contact_walker_setup(counts=THESIS_WALKER_COUNTS, torques=THESIS_TORQUES,
     sampler = SliceSampler(jnp.asarray([0.0, -1.5]), jnp.asarray([1.0, 0.0]), to_point)
     task = ContactWalkerTask(walker, settings, controls, thesis_walker_grid(tuple(counts)),
                              sampler, steps=steps)
-    theta, dtheta = raster(WALKER_WINDOW, points)
-    th, dth = np.meshgrid(theta, dtheta, indexing="ij")
+    theta, dtheta, th, dth, reference, ref_name = slice_reference(
+        CompassWalker(slope=slope), points, passive)
+    ref_name = "ODE walker's " + ref_name
     qv = to_point(jnp.asarray(th.ravel(), jnp.float32), jnp.asarray(dth.ravel(), jnp.float32))
-    ode = CompassWalker(slope=slope)
-    if passive:
-        reference = walker_passive_reference(ode, th, dth)
-        ref_name = "ODE walker's passive one-step basin by simulation (RK4, h = 0.02)"
-    else:
-        reference = walker_actuated_bound(ode, th, dth)
-        ref_name = "ODE walker's actuated bound (Wisse et al. 2005, eqs. 3.1-3.3 with slope)"
     cfg = QConfig(batch=min(batch, max(episodes, 1)), horizon=horizon, explore=explore)
     extras = {"slope": slope, "leg_mass": leg_mass, "dt": dt, "iterations": iterations,
               "relaxation": relaxation, "steps_per_decision": steps, "horizon": horizon,

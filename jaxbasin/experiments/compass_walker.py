@@ -50,6 +50,21 @@ def pd_basins(walker: CompassWalker | None = None, gains=(25.0, 50.0, 100.0),
 
 
 
+def slice_reference(walker: CompassWalker, points: int, passive: bool):
+    """The read-out raster on the double-stance slice (``points`` × ``points`` over
+    ``WALKER_WINDOW``) and the ODE walker's reference basin on it: the passive one-step
+    basin by simulation, or the actuated bound. Returns ``(theta (P,), dtheta (P,), th,
+    dth (P, P) meshgrid, reference (P, P) bool, its name)``; shared by the three-contact
+    walker's setup (``jaxbasin.experiments.compass_contact``)."""
+    theta, dtheta = raster(WALKER_WINDOW, points)
+    th, dth = np.meshgrid(theta, dtheta, indexing="ij")
+    if passive:
+        return (theta, dtheta, th, dth, walker_passive_reference(walker, th, dth),
+                "passive one-step basin by simulation (RK4, h = 0.02)")
+    return (theta, dtheta, th, dth, walker_actuated_bound(walker, th, dth),
+            "actuated bound (Wisse et al. 2005, eqs. 3.1-3.3 with slope)")
+
+
 def walker_setup(passive: bool = False, counts=THESIS_WALKER_COUNTS, batch: int = 65536,
                  episodes: int | None = None, horizon: int = 10, explore: float = 0.2,
                  points: int = SLICE_POINTS, **walker) -> Setup:
@@ -66,15 +81,8 @@ def walker_setup(passive: bool = False, counts=THESIS_WALKER_COUNTS, batch: int 
     sampler = SliceSampler(jnp.asarray([0.0, -1.5]), jnp.asarray([1.0, 0.0]),
                            walker.slice_to_state)
     cfg = QConfig(batch=min(batch, max(episodes, 1)), horizon=horizon, explore=explore)
-    theta, dtheta = raster(WALKER_WINDOW, points)
-    th, dth = np.meshgrid(theta, dtheta, indexing="ij")
+    theta, dtheta, th, dth, reference, ref_name = slice_reference(walker, points, passive)
     states = slice_states(walker, th, dth)
-    if passive:
-        reference = walker_passive_reference(walker, th, dth)
-        ref_name = "passive one-step basin by simulation (RK4, h = 0.02)"
-    else:
-        reference = walker_actuated_bound(walker, th, dth)
-        ref_name = "actuated bound (Wisse et al. 2005, eqs. 3.1-3.3 with slope)"
     extras = {"slope": float(walker.slope), "interval": float(walker.interval),
               "substeps": walker.substeps, "horizon": horizon, "lift_off": walker.lift_off,
               "passive": passive}

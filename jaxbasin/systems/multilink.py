@@ -169,6 +169,26 @@ def chain_points(tables, q):
     return jnp.stack([x, y], axis=1), phi
 
 
+def torso_and_leg_frames(q, segments: dict) -> dict:
+    """The DH chain both walkers share (Fig. 2.3): ``torso`` (at the hip, its angle),
+    ``shoulder`` (2,), and per leg i = 1, 2 ``thigh{i}`` (at the knee) and ``shank{i}`` (at
+    its distal end: the foot of the four-link walker, the ankle of the seven-link one), each
+    ``(origin (2,), angle ())``, from ``q[:2]`` (torso centre of mass), ``q[2]`` (torso
+    lean), ``q[3:5]`` (hips) and ``q[5:7]`` (knees)."""
+    torso, thigh, shank = segments["torso"], segments["thigh"], segments["shank"]
+    base_angle = 0.5 * jnp.pi + q[2]
+    sb, cb = fastmath.sincos(base_angle)
+    axis = jnp.stack([cb, sb])
+    hip = q[:2] - torso.com * axis
+    out = {"torso": (hip, base_angle), "shoulder": hip + torso.length * axis}
+    for i in (1, 2):
+        knee, a_t = planar_dh(hip, base_angle, jnp.pi + q[2 + i], thigh.length)
+        end, a_s = planar_dh(knee, a_t, q[4 + i], shank.length)
+        out[f"thigh{i}"] = (knee, a_t)
+        out[f"shank{i}"] = (end, a_s)
+    return out
+
+
 class _Walker:
     """Shared mechanics of the walkers (subclasses set the geometry; see module docstring)."""
 
@@ -410,19 +430,7 @@ class FourLinkWalker(_Walker, _WalkerParameters):
     def frames(self, q):
         """DH frames: dict of name -> ``(origin (2,), angle ())`` for ``torso`` (at the hip),
         ``thigh1/2`` (at the knees) and ``shank1/2`` (at the feet), plus ``shoulder`` (2,)."""
-        s = self.segments()
-        torso, thigh, shank = s["torso"], s["thigh"], s["shank"]
-        base_angle = 0.5 * jnp.pi + q[2]
-        sb, cb = fastmath.sincos(base_angle)
-        axis = jnp.stack([cb, sb])
-        hip = q[:2] - torso.com * axis
-        out = {"torso": (hip, base_angle), "shoulder": hip + torso.length * axis}
-        for i in (1, 2):
-            knee, a_t = planar_dh(hip, base_angle, jnp.pi + q[2 + i], thigh.length)
-            foot, a_s = planar_dh(knee, a_t, q[4 + i], shank.length)
-            out[f"thigh{i}"] = (knee, a_t)
-            out[f"shank{i}"] = (foot, a_s)
-        return out
+        return torso_and_leg_frames(q, self.segments())
 
     def stance_q(self, dtype=jnp.float32) -> jax.Array:
         """The reference stance (7,): upright torso, hips ``±stance_angle``, straight knees,
@@ -519,19 +527,11 @@ class SevenLinkWalker(_Walker, _WalkerParameters):
         """As ``FourLinkWalker.frames`` with ``shank1/2`` at the ankles, ``foot1/2`` (at the
         ankles, angle of the sole), ``heel1/2``, ``toe1/2`` and ``footcom1/2`` (2,)."""
         s = self.segments()
-        torso, thigh, shank = s["torso"], s["thigh"], s["shank"]
         heel_back, toe_front, ankle_h = s["foot_geometry"]
-        base_angle = 0.5 * jnp.pi + q[2]
-        sb, cb = fastmath.sincos(base_angle)
-        axis = jnp.stack([cb, sb])
-        hip = q[:2] - torso.com * axis
-        out = {"torso": (hip, base_angle), "shoulder": hip + torso.length * axis}
+        out = torso_and_leg_frames(q, s)
         for i in (1, 2):
-            knee, a_t = planar_dh(hip, base_angle, jnp.pi + q[2 + i], thigh.length)
-            ankle, a_s = planar_dh(knee, a_t, q[4 + i], shank.length)
+            ankle, a_s = out[f"shank{i}"]
             a_f = a_s + 0.5 * jnp.pi + q[6 + i]
-            out[f"thigh{i}"] = (knee, a_t)
-            out[f"shank{i}"] = (ankle, a_s)
             out[f"foot{i}"] = (ankle, a_f)
             out[f"heel{i}"] = self._foot_point(ankle, a_f, -heel_back, -ankle_h)
             out[f"toe{i}"] = self._foot_point(ankle, a_f, toe_front, -ankle_h)
