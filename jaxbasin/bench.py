@@ -66,17 +66,13 @@ MTABLE_SUBTASK = (1, 2)
 
 
 def bench_systems() -> list[str]:
-    """The problems with a benchmark plan (``Problem.bench``, or a walker throughput plan
-    of ``WALKER_BENCHES``), in registry order."""
-    return [p.name for p in registry.problems()
-            if p.bench is not None or p.name in WALKER_BENCHES]
+    """The problems with a benchmark plan (``Problem.bench``), in registry order."""
+    return [p.name for p in registry.problems() if p.bench is not None]
 
 
 def bench_plan(name: str):
     """The ``BenchPlan`` of problem ``name`` (ValueError naming the benchmarked ones)."""
     problem = registry.get(name)
-    if problem.bench is None and name in WALKER_BENCHES:
-        return _walker_plan(name)
     if problem.bench is None:
         raise ValueError(f"unknown benchmark system {name!r}; known: "
                          f"{', '.join(bench_systems())}")
@@ -311,26 +307,6 @@ def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: in
     }
 
 
-#: The time-stepped walkers' throughput benchmarks (``bench_walker``): name -> (default
-#: batches, default decisions per timed run). A decision is the walker's learning task's:
-#: compass-contact 31 Moreau steps of 1e-2 τ with 20 sweeps (``contact_walker_setup``);
-#: four-link and seven-link ``PUSH_STEPS`` = 20 steps of ``PUSH_DT`` = 5 ms with 100 and 300
-#: sweeps (``push_recovery.walker_settings``).
-WALKER_BENCHES = {"compass-contact": ((4096,), 4), "four-link": ((1024,), 2),
-                  "seven-link": ((512,), 1)}
-
-
-def _walker_plan(name: str):
-    from jaxbasin.experiments.problem import BenchPlan
-
-    batches, decisions = WALKER_BENCHES[name]
-
-    def runner(batches, devices, repeats, **kw):
-        return bench_walker(batches, devices, repeats, name=name, **kw)
-
-    return BenchPlan(runner=runner, batches=batches, episodes=decisions)
-
-
 def multilink_task(name: str):
     """The decision task benchmarked for ``four-link`` (the push-recovery task,
     ``push_recovery_task``) and ``seven-link`` (the same scheme on the seven-link walker:
@@ -408,10 +384,13 @@ def bench_walker(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
                  baselines: bool = True, horizon: int | None = None, seed: int = 0,
                  name: str = "compass-contact") -> dict:
     """A time-stepped walker's throughput (its ``BenchPlan.runner``): decisions per second
-    of the vmapped learning-task decision (``WALKER_BENCHES``), per batch; ``episodes`` is
-    the decisions per timed run. compass-contact also runs its hand-vectorized NumPy twin
-    in the same run (``jaxbasin.baselines.numpy_compass_contact``: paired runs, median
-    ratio); the multilinks have no twin. Record keys: ``system``, ``kind`` ('walker'),
+    of the vmapped learning-task decision, per batch; ``episodes`` is the decisions per
+    timed run (compass-contact: 31 Moreau steps of 1e-2 τ with 20 sweeps,
+    ``contact_walker_setup``; four-link and seven-link: ``PUSH_STEPS`` = 20 steps of
+    ``PUSH_DT`` = 5 ms with 100 and 300 sweeps, ``push_recovery.walker_settings``).
+    compass-contact also runs its hand-vectorized NumPy twin in the same run
+    (``jaxbasin.baselines.numpy_compass_contact``: paired runs, median ratio); the
+    multilinks have no twin. Record keys: ``system``, ``kind`` ('walker'),
     ``decisions_per_s``, ``instance_steps_per_s``, ``baselines`` ({'numpy_twin'} decisions/s
     or {}), ``ratios``, ``batch``, ``decisions``, ``steps_per_decision``, ``sweeps``,
     ``per_batch``, ``machine``."""

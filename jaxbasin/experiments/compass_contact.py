@@ -31,7 +31,7 @@ import numpy as np
 from jaxbasin.experiments.basins import Setup
 from jaxbasin.experiments.compass_walker import LABELS, slice_reference
 from jaxbasin.experiments.gait import step_map as _ode_step_map
-from jaxbasin.experiments.problem import Problem, register
+from jaxbasin.experiments.problem import BenchPlan, Problem, register
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.grid import THESIS_WALKER_COUNTS, Grid, thesis_walker_grid
 from jaxbasin.learn.sampling import SliceSampler
@@ -495,6 +495,12 @@ def _footprint(counts, passive):
     return 1, 1 if passive else len(THESIS_TORQUES), 48 ** 2, 8 * 8 * 4 + 16
 
 
+def _bench(batches, devices, repeats, **kw):
+    from jaxbasin.bench import bench_walker
+
+    return bench_walker(batches, devices, repeats, name="compass-contact", **kw)
+
+
 PROBLEM = register(Problem(
     name="compass-contact",
     description="compass walker with three contacts (feet, hip), Moreau time-stepping "
@@ -507,6 +513,7 @@ PROBLEM = register(Problem(
     variants=("passive",),
     footprint=_footprint,
     labels=LABELS,
+    bench=BenchPlan(runner=_bench, batches=(4096,), episodes=4),
 ))
 
 __all__ = ["run_until_event", "contact_step_map", "ode_step_map", "map_convergence",

@@ -31,12 +31,13 @@ flat ground in its PD-held stance (``FourLinkWalker.stance_q``) and is pushed:
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.experiments.problem import Problem, register
+from jaxbasin.experiments.problem import BenchPlan, Problem, register
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.grid import uniform_grid
 from jaxbasin.learn.qlearning import learn
@@ -318,12 +319,19 @@ def simulate_walker(walker, q0=None, v0=None, t_final: float = 1.0, dt: float = 
             "status": np.concatenate([[0], np.asarray(tr.status)])}
 
 
+def _bench(name, batches, devices, repeats, **kw):
+    from jaxbasin.bench import bench_walker
+
+    return bench_walker(batches, devices, repeats, name=name, **kw)
+
+
 FOUR_LINK = register(Problem(
     name="four-link",
     description="four-link walker: torso, thighs, shanks, point feet; Moreau time-stepping "
                 "with Coulomb friction (§2.3.2, Fig. 2.3; Winter 2009 segments)",
     system=FourLinkWalker,
     engine="simulate",
+    bench=BenchPlan(runner=partial(_bench, "four-link"), batches=(1024,), episodes=2),
 ))
 
 SEVEN_LINK = register(Problem(
@@ -332,4 +340,5 @@ SEVEN_LINK = register(Problem(
                 "(§2.3.3, Fig. 2.4; Winter 2009 segments)",
     system=SevenLinkWalker,
     engine="simulate",
+    bench=BenchPlan(runner=partial(_bench, "seven-link"), batches=(512,), episodes=1),
 ))
