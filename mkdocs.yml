@@ -61,7 +61,7 @@ plugins:
             docstring_style: google
             docstring_options:
               # Parameter types live in the signatures, and the pytree dataclasses
-              # (jaxbasin.pytree) document their fields under "Args:", which griffe does not
+              # (jaxbasin.core.pytree) document their fields under "Args:", which griffe does not
               # see as __init__ parameters.
               warn_missing_types: false
               warn_unknown_params: false

@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/ab.py /tmp/jaxbasin-before . [--rounds 3] [--episodes N]
 
 Each round runs, for each tree in turn, a fresh Python process that imports ``jaxbasin`` from
-that tree and times ``learn`` on a bench setup (``jaxbasin.bench.bench_setup``: the thesis
+that tree and times ``learn`` on a bench setup (``jaxbasin.problems.bench.bench_setup``: the thesis
 compass walker, or ``--system cubic``; ``--batch`` to change B) four times, printing the
 best episodes/s of the four (compile excluded). On this shared 2-core machine interference
 only ever slows a run, so the best of several runs and rounds that alternate A and B are what
@@ -25,7 +25,7 @@ import json, sys
 sys.path.insert(0, {tree!r})
 import jaxbasin
 assert jaxbasin.__file__.startswith({tree!r}), jaxbasin.__file__
-from jaxbasin.bench import bench_setup
+from jaxbasin.problems.bench import bench_setup
 from jaxbasin.learn.qlearning import learn
 setup = bench_setup({system!r}, {batch})
 runs = [learn(setup.task, setup.cfg, {episodes}, seed=0) for _ in range(4)]

@@ -89,7 +89,7 @@ def main(argv=None) -> int:
             out = json.load(fh)
         command = f"jaxbasin balance {args.system} (from {args.source})"
     else:
-        from jaxbasin.cli import main as cli_main
+        from jaxbasin.cli.main import main as cli_main
 
         cmd = ["balance", args.system, "--states", args.states, "--tries", args.tries,
                "--search", args.search, "--depth", args.depth, "--continuations",

@@ -5,7 +5,7 @@
 1. step map: from the same double-stance states, the time-stepped map (float64) against the
    ODE walker's for dt = 4, 2, 1, 0.5 ms-equivalents (τ units), with the log-log slope;
 2. period-one gait of the time-stepped walker (dt = 1e-3) against the ODE walker's
-   (``jaxbasin.experiments.gait.find_period_one_gait``, float64);
+   (``jaxbasin.systems.compass_walker.gait.find_period_one_gait``, float64);
 3. one-step basins learned with the same Q engine and the same episodes: the three-contact
    walker (``contact_walker_setup``) and the ODE walker (``walker_setup``), each compared
    with the actuated bound and with each other.
@@ -25,21 +25,21 @@ import jax
 import numpy as np
 
 from jaxbasin.basins.basin import compare_masks
-from jaxbasin.experiments.basins import run_experiment
-from jaxbasin.experiments.compass_contact import (
+from jaxbasin.problems.setup import run_experiment
+from jaxbasin.systems.compass_contact.plots import (
+    plot_basin_comparison,
+    plot_map_convergence,
+    plot_walk,
+)
+from jaxbasin.systems.compass_contact.problem import (
     contact_walker_setup,
     find_contact_gait,
     map_convergence,
     simulate_walker,
 )
-from jaxbasin.experiments.compass_walker import walker_setup
-from jaxbasin.experiments.gait import find_period_one_gait
-from jaxbasin.plots.compass_contact import (
-    plot_basin_comparison,
-    plot_map_convergence,
-    plot_walk,
-)
-from jaxbasin.systems.compass_walker import CompassWalker
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+from jaxbasin.systems.compass_walker.gait import find_period_one_gait
+from jaxbasin.systems.compass_walker.problem import walker_setup
 
 FIGURES = Path(__file__).resolve().parents[1] / "docs" / "figures"
 

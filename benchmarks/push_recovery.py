@@ -34,9 +34,13 @@ def main() -> None:
                     help="contact residual accepted (m/s); default PUSH_TOLERANCE (1e-5)")
     args = ap.parse_args()
 
-    from jaxbasin.experiments import push_recovery as pr
-    from jaxbasin.plots.multilink import plot_learning_curve, plot_push_basin, plot_stick_strip
-    from jaxbasin.systems.multilink import FourLinkWalker
+    from jaxbasin.systems.multilink import problem as pr
+    from jaxbasin.systems.multilink.dynamics import FourLinkWalker
+    from jaxbasin.systems.multilink.plots import (
+        plot_learning_curve,
+        plot_push_basin,
+        plot_stick_strip,
+    )
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

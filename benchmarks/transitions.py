@@ -33,14 +33,14 @@ from pathlib import Path
 import numpy as np
 
 from jaxbasin.basins.basin import cells_at, compare_masks
-from jaxbasin.experiments.basins import run_experiment
-from jaxbasin.experiments.cubic import cubic_setup
-from jaxbasin.experiments.transitions import (
+from jaxbasin.problems.setup import run_experiment
+from jaxbasin.problems.transitions import (
     build_problem_table,
     multi_surface_tables,
     table_setup,
     witnessed_basin,
 )
+from jaxbasin.systems.cubic.problem import cubic_setup
 from jaxbasin.transitions import (
     GridCells,
     basins,
@@ -249,7 +249,7 @@ def walker_visited(samples, episodes: int = 1 << 18):
 
 
 def walker_q(counts=None):
-    from jaxbasin.experiments.compass_walker import walker_setup
+    from jaxbasin.systems.compass_walker.problem import walker_setup
 
     setup = walker_setup(**({"counts": counts} if counts else {}))
     t0 = time.perf_counter()
@@ -262,7 +262,11 @@ def walker_q(counts=None):
 
 
 def multi_surface(k: int):
-    from jaxbasin.experiments.multi_surface import MultiSurfaceSetup, connect, learn_subtask
+    from jaxbasin.systems.multi_surface_ball.problem import (
+        MultiSurfaceSetup,
+        connect,
+        learn_subtask,
+    )
 
     ms = MultiSurfaceSetup()
     pairs = [(1, 2), (2, 0), (0, 1)]

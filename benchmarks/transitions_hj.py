@@ -11,7 +11,7 @@ around (-a, 0), on an n × n grid over [-2, 2]², with hj_reachability's publish
 settings ("low" ... "very_high"). The value is positive where the goal is reached (terminal
 value -l, the controller maximizes, reach: max(v, -l) each step; avoid: min(v, -o)). Prints
 one JSON line per run: the solve time and precision/recall against the closed-form basin
-``jaxbasin.systems.cubic.controlled_basin`` (no time limit) on the grid's nodes.
+``jaxbasin.systems.cubic.dynamics.controlled_basin`` (no time limit) on the grid's nodes.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class Cubic(hj.ControlAndDisturbanceAffineDynamics):
 
 
 def solve(accuracy: str, horizon: float, n: int) -> dict:
-    from jaxbasin.systems.cubic import controlled_basin
+    from jaxbasin.systems.cubic.dynamics import controlled_basin
 
     grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
         hj.sets.Box(np.array([-2.0, -2.0]), np.array([2.0, 2.0])), (n, n))

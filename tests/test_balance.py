@@ -18,9 +18,9 @@ from jaxbasin.balance.evidence import Search, realise, sample_states
 from jaxbasin.balance.modes import ModeSpace
 from jaxbasin.balance.queries import check_configurations, subtask_basins
 from jaxbasin.balance.subtasks import learn_subtasks
-from jaxbasin.balance.toy import toy_task
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.learn import bitset
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING
+from jaxbasin.systems.balance_toy.dynamics import toy_task
 
 
 @pytest.fixture(scope="module")
@@ -296,7 +296,7 @@ def test_next_configurations_read_the_basins(tables):
 
 
 def test_cli_refuses_a_fall_sequence_before_learning(capsys):
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     assert main(["balance", "toy", "--sequence", "xo,xx", "--no-figures"]) == 2
     assert "fall contact" in capsys.readouterr().err

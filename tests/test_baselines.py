@@ -7,16 +7,18 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbasin.baselines import numpy_m, numpy_q, problem, scipy_episodes
-from jaxbasin.experiments import multi_surface as ms
-from jaxbasin.experiments.compass_walker import walker_setup
+from jaxbasin.baselines import numpy_q, problem, scipy_episodes
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import episode_uniforms, learn_mtable, pick_allowed
 from jaxbasin.learn.rng import run_keys
 from jaxbasin.learn.updates import apply_updates
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import initial_state
-from jaxbasin.systems import FAIL, GOAL, RUNNING, CompassWalker
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+from jaxbasin.systems.compass_walker.problem import walker_setup
+from jaxbasin.systems.multi_surface_ball import numpy_twin as numpy_m
+from jaxbasin.systems.multi_surface_ball import problem as ms
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbasin.baselines import numpy_compass_contact as nc
-from jaxbasin.systems.compass_contact import (
+from jaxbasin.systems.compass_contact import numpy_twin as nc
+from jaxbasin.systems.compass_contact.dynamics import (
     CompassContact,
     walker_settings,
     walker_state,
@@ -100,7 +100,7 @@ def test_numpy_twin_equals_the_jax_stepper(x64, friction):
 
 def test_compass_contact_bench_end_to_end(capsys):
     """``jaxbasin bench compass-contact`` at a tiny size reports JAX and twin figures."""
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     assert main(["bench", "compass-contact", "--batch", "64", "--episodes", "1",
                  "--repeats", "1", "--json"]) == 0
@@ -133,8 +133,8 @@ def test_twin_decision_equals_the_task_step():
 def test_multilink_benches_end_to_end(capsys):
     """``jaxbasin bench four-link`` at a tiny size (JAX only, no twin); seven-link runs the
     same code on another walker (``multilink_task``) and is listed."""
-    from jaxbasin.bench import bench_systems
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
+    from jaxbasin.problems.bench import bench_systems
 
     assert {"compass-contact", "four-link", "seven-link"} <= set(bench_systems())
     assert main(["bench", "four-link", "--batch", "4", "--episodes", "1",

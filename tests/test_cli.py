@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from jaxbasin.cli import main
-from jaxbasin.experiments.problem import names
+from jaxbasin.cli.main import main
+from jaxbasin.problems.registry import names
 
 
 def test_systems_lists_every_system_with_defaults(capsys):
@@ -62,7 +62,7 @@ def test_ctrl_c_stops_at_the_next_chunk_after_its_checkpoint():
 
     import numpy as np
 
-    from jaxbasin.cli import Progress, StopAtChunk
+    from jaxbasin.cli.main import Progress, StopAtChunk
 
     saved = []
     q = np.zeros((1, 4, 2), np.float32)

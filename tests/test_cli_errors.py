@@ -3,7 +3,7 @@ option, the value and what is allowed; never a traceback, and the files involved
 (checkpoints, caches) are left as they were (issue 12).
 
 The command lines run in subprocesses. Starting one costs ~4 s (importing JAX), so most
-cases run in one driver subprocess that calls ``jaxbasin.cli.main(argv)`` once per case, as
+cases run in one driver subprocess that calls ``jaxbasin.cli.main.main(argv)`` once per case, as
 the ``jaxbasin`` entry point does, with stdout and stderr captured per case; what only a real
 process shows (the entry point, Ctrl-C, interpreter shutdown) gets its own subprocess.
 """
@@ -25,8 +25,8 @@ import pytest
 
 DRIVER = r"""
 import contextlib, io, json, sys, traceback
-import jaxbasin.cli_checks as checks
-from jaxbasin.cli import main
+import jaxbasin.problems.checks as checks
+from jaxbasin.cli.main import main
 
 cases = json.loads(sys.stdin.read())
 real_memory = checks.available_memory
@@ -251,8 +251,8 @@ def test_extend_state_continues_a_run_to_more_episodes():
     future restarts: continuing with a larger total is exactly the uninterrupted longer
     run. A finished run is extended by fresh slots; with one slot nothing drains early, so
     that too is exactly the longer run (see ``LearnState.extended``)."""
-    from jaxbasin.experiments.gridworld import gridworld_setup
     from jaxbasin.learn.qlearning import learn
+    from jaxbasin.systems.gridworld.problem import gridworld_setup
 
     setup = gridworld_setup(batch=1)
     kw = {"seed": 4, "steps_per_chunk": 64}
@@ -275,10 +275,10 @@ def test_extend_state_continues_a_run_to_more_episodes():
 
 def test_connect_cache_corruption_names_the_file(tmp_path):
     """A damaged cached M-table or params.json is refused naming the file, left intact."""
-    from jaxbasin.cli import build_parser
-    from jaxbasin.cli_checks import dumps
-    from jaxbasin.cli_connect import setup_from_args
-    from jaxbasin.experiments.connect import cache_dir, cache_params
+    from jaxbasin.cli.connect import setup_from_args
+    from jaxbasin.cli.main import build_parser
+    from jaxbasin.core.jsonio import dumps
+    from jaxbasin.systems.multi_surface_ball.connect_run import cache_dir, cache_params
 
     argv = ["connect", "--sequence", "2,3", "--grid", "16", "--episodes", "64",
             "--transition", "closed_form", "--no-figures", "--out"]
@@ -304,8 +304,8 @@ def test_connect_cache_corruption_names_the_file(tmp_path):
 
 def test_cache_key_includes_the_version(monkeypatch):
     import jaxbasin
-    from jaxbasin.experiments.connect import cache_dir
-    from jaxbasin.experiments.multi_surface import MultiSurfaceSetup
+    from jaxbasin.systems.multi_surface_ball.connect_run import cache_dir
+    from jaxbasin.systems.multi_surface_ball.problem import MultiSurfaceSetup
 
     setup = MultiSurfaceSetup()
     now = cache_dir("c", setup)
@@ -330,12 +330,12 @@ def test_seeds_do_not_alias_and_small_seeds_keep_their_keys():
 
 def test_learn_footprint_matches_the_setups():
     """The sizes the CLI checks before building anything are the setups' sizes."""
-    from jaxbasin.cli import make_setup
-    from jaxbasin.cli_checks import learn_footprint
-    from jaxbasin.experiments.compass_walker import SLICE_POINTS
-    from jaxbasin.experiments.problem import get
-    from jaxbasin.learn.grid import thesis_walker_grid
-    from jaxbasin.systems import CompassWalker
+    from jaxbasin.cli.main import make_setup
+    from jaxbasin.problems.checks import learn_footprint
+    from jaxbasin.problems.registry import get
+    from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+    from jaxbasin.systems.compass_walker.grid import thesis_walker_grid
+    from jaxbasin.systems.compass_walker.problem import SLICE_POINTS
 
     for system, counts, passive in (("gridworld", (4, 6), False), ("cubic", (6, 8), True),
                                     ("cubic", (6, 8), False)):
@@ -357,7 +357,7 @@ def test_multi_index_of_many_points_by_binary_search():
     ±0, ±inf, points on edges) without a points x edges array."""
     import jax.numpy as jnp
 
-    from jaxbasin.learn import grid as grid_mod
+    from jaxbasin.core import grid as grid_mod
 
     g = grid_mod.graded_grid([1.0, 2.0], [1999, 7])
     rng = np.random.default_rng(0)
@@ -375,7 +375,7 @@ def test_multi_index_of_many_points_by_binary_search():
 def test_progress_prints_plain_lines_off_a_terminal():
     import io
 
-    from jaxbasin.cli import Progress
+    from jaxbasin.cli.main import Progress
 
     q = np.zeros((1, 4, 2), np.float32)
     stream = io.StringIO()
@@ -390,7 +390,7 @@ def test_progress_prints_plain_lines_off_a_terminal():
 
 
 def test_help_version_and_flight_names(capsys):
-    from jaxbasin.cli import build_parser, main
+    from jaxbasin.cli.main import build_parser, main
 
     assert main(["bench", "--help"]) == 0
     help_text = " ".join(capsys.readouterr().out.split())
@@ -430,7 +430,7 @@ def test_repeated_ctrl_c_ends_quietly(tmp_path):
     code = ("import runpy, signal, sys; "
             "signal.signal(signal.SIGINT, signal.default_int_handler); "
             "sys.argv = ['jaxbasin'] + sys.argv[1:]; "
-            "runpy.run_module('jaxbasin.cli', run_name='__main__')")
+            "runpy.run_module('jaxbasin.cli.main', run_name='__main__')")
     proc = subprocess.Popen([sys.executable, "-c", code, "learn", "gridworld", "--episodes",
                              "50000000", "--batch", "64", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -450,7 +450,7 @@ def test_repeated_ctrl_c_ends_quietly(tmp_path):
 
 @pytest.mark.skipif(not os.path.exists("/proc/meminfo"), reason="Linux only")
 def test_available_memory_reads_meminfo():
-    from jaxbasin.cli_checks import available_memory
+    from jaxbasin.problems.checks import available_memory
 
     with open("/proc/meminfo") as f:
         line = next(ln for ln in f if ln.startswith("MemAvailable:"))

@@ -85,12 +85,12 @@ def _systems(rng):
 @pytest.fixture
 def cli(monkeypatch, tmp_path, capsys):
     """``run(argv) -> (status, stderr)`` with the compute entry points stubbed."""
-    import jaxbasin.bench
-    import jaxbasin.cli as cli_mod
-    import jaxbasin.experiments.connect
-    import jaxbasin.experiments.sweep
-    from jaxbasin.cli import main
-    from jaxbasin.experiments.problem import names
+    import jaxbasin.cli.main as cli_mod
+    import jaxbasin.problems.bench
+    import jaxbasin.problems.sweep
+    import jaxbasin.systems.multi_surface_ball.connect_run
+    from jaxbasin.cli.main import main
+    from jaxbasin.problems.registry import names
 
     real_setup = cli_mod.make_setup
 
@@ -100,9 +100,9 @@ def cli(monkeypatch, tmp_path, capsys):
         raise Reached
 
     monkeypatch.setattr(cli_mod, "make_setup", make_setup)
-    monkeypatch.setattr(jaxbasin.experiments.sweep, "sweep", _stop)
-    monkeypatch.setattr(jaxbasin.bench, "bench_system", _stop)
-    monkeypatch.setattr(jaxbasin.experiments.connect, "load_or_learn", _stop)
+    monkeypatch.setattr(jaxbasin.problems.sweep, "sweep", _stop)
+    monkeypatch.setattr(jaxbasin.problems.bench, "bench_system", _stop)
+    monkeypatch.setattr(jaxbasin.systems.multi_surface_ball.connect_run, "load_or_learn", _stop)
     monkeypatch.chdir(tmp_path)  # default output folders land here
     import os
 
@@ -139,7 +139,7 @@ def test_random_option_values_never_end_in_a_traceback(cli):
 
 def test_accepted_random_values_run(tmp_path, capsys):
     """A few accepted random values really run (tiny gridworld runs, seeds up to 2^63-1)."""
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     rng = random.Random(3)
     for k, seed in enumerate([0, 2**32, 2**63 - 1, rng.randrange(2**63)]):

@@ -14,7 +14,7 @@ import pytest
 from scipy.optimize import root
 from walker_oracle import passive_step_map
 
-from jaxbasin.cli import main
+from jaxbasin.cli.main import main
 
 GAMMA = 0.009
 
@@ -44,7 +44,7 @@ def _gait_json(capsys, *argv):
 
 
 def test_simulate_four_link_stands_at_rest(tmp_path, capsys):
-    from jaxbasin.systems.multilink import FourLinkWalker
+    from jaxbasin.systems.multilink.dynamics import FourLinkWalker
 
     out = tmp_path / "four"
     assert main(["simulate", "four-link", "--t-final", "0.1", "--out", str(out)]) == 0

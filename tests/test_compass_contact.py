@@ -1,4 +1,4 @@
-"""The three-contact compass walker (jaxbasin.systems.compass_contact) against independent
+"""The three-contact compass walker (jaxbasin.systems.compass_contact.dynamics) against independent
 references: hand-computed kinematics, the ODE walker's equations integrated by scipy, energy
 conservation, the statics of a walker standing on flat ground, and a per-instance loop.
 
@@ -15,16 +15,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from jaxbasin.experiments.compass_contact import (
-    contact_step_map,
-    contact_walker_setup,
-    loglog_slope,
-    run_until_event,
-    simulate_walker,
-)
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING
-from jaxbasin.systems.compass_contact import (
+from jaxbasin.systems.compass_contact.dynamics import (
     HIP_BIT,
     STANCE_BIT,
     SWING_BIT,
@@ -33,7 +26,14 @@ from jaxbasin.systems.compass_contact import (
     walker_settings,
     walker_step,
 )
-from jaxbasin.systems.compass_walker import CompassWalker
+from jaxbasin.systems.compass_contact.problem import (
+    contact_step_map,
+    contact_walker_setup,
+    loglog_slope,
+    run_until_event,
+    simulate_walker,
+)
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.tasks.contract import check_task
 
 BATCH = 8  # every float64 run is padded to this batch: one compilation for the file

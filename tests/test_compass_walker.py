@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from walker_oracle import passive_step_map
 
-from jaxbasin.experiments.gait import find_period_one_gait, step_map
+from jaxbasin.core.system import FAIL, GOAL
 from jaxbasin.simulate import initial_state, integrate, integrate_until_stop
-from jaxbasin.systems import FAIL, GOAL, CompassWalker
-from jaxbasin.systems.compass_walker import normal_force
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker, normal_force
+from jaxbasin.systems.compass_walker.gait import find_period_one_gait, step_map
 
 GAMMA = 0.009
 

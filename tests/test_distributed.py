@@ -14,7 +14,7 @@ WORKER = textwrap.dedent("""
     from jaxbasin.learn.distributed import init_distributed
     init_distributed(f"127.0.0.1:{port}", 2, pid)
     import jax
-    from jaxbasin.experiments.cubic import cubic_setup
+    from jaxbasin.systems.cubic.problem import cubic_setup
     from jaxbasin.learn import learn
     s = cubic_setup(passive=False, batch=512)
     r = learn(s.task, s.cfg, 8192, seed=11, devices=len(jax.devices()))
@@ -31,8 +31,8 @@ def free_port() -> int:
 
 
 def test_two_processes_equal_one_process(tmp_path):
-    from jaxbasin.experiments.cubic import cubic_setup
     from jaxbasin.learn import learn
+    from jaxbasin.systems.cubic.problem import cubic_setup
 
     port, out = str(free_port()), str(tmp_path / "q.npy")
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # one device each
@@ -53,7 +53,7 @@ def test_cli_two_processes(tmp_path):
     the same q.npz as a one-process run."""
     port = str(free_port())
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    base = [sys.executable, "-m", "jaxbasin.cli", "learn", "cubic", "--episodes", "4096",
+    base = [sys.executable, "-m", "jaxbasin.cli.main", "learn", "cubic", "--episodes", "4096",
             "--batch", "512", "--seed", "3", "--json"]
     procs = [subprocess.Popen(base + ["--out", str(tmp_path / "mp"), "--coordinator",
                                       f"127.0.0.1:{port}", "--num-processes", "2",

@@ -9,9 +9,10 @@ import pytest
 import walker_oracle as oracle
 import walker_replay
 
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.simulate import decision_step, initial_state, integrate
-from jaxbasin.systems import FAIL, GOAL, RUNNING, BouncingBall, CompassWalker
-from jaxbasin.systems.compass_walker import normal_force
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker, normal_force
 
 WALKER = CompassWalker()
 LEVELS = np.asarray(WALKER.torques)

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbasin import fastmath
+from jaxbasin.core import fastmath
 
 ULP_OF_ONE = float(np.finfo(np.float32).eps)  # 1.19e-7
 

@@ -7,9 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxbasin.core.system import HALT, ZENO
 from jaxbasin.simulate import IntegratorSettings, initial_state, integrate, integrate_until_stop
 from jaxbasin.simulate.hybrid import first_downward_root
-from jaxbasin.systems import HALT, ZENO, BouncingBall, MultiSurfaceBall
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall, MultiSurfaceBall
 
 G = 9.81
 
@@ -107,7 +108,7 @@ def test_event_time_error_shrinks_like_rk4_not_h(x64):
     integrator's; events taken at step ends are off by up to a step."""
     from scipy.integrate import solve_ivp
 
-    from jaxbasin.systems import CompassWalker
+    from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 
     walker = CompassWalker(torques=(0.0,), slope=0.0, lift_off=False)
     theta0, target = 0.2, -0.05

@@ -9,23 +9,19 @@ import numpy as np
 import pytest
 
 from jaxbasin.basins import compare_masks
-from jaxbasin.basins.references import walker_actuated_bound, walker_pd_reference
-from jaxbasin.experiments.basins import run_experiment
-from jaxbasin.experiments.cubic import cubic_setup
-from jaxbasin.experiments.gridworld import gridworld_setup
-from jaxbasin.learn import (
-    BoxSampler,
-    ListSampler,
-    QConfig,
-    SliceSampler,
-    graded_grid,
-    learn,
-    thesis_walker_grid,
-    uniform_grid,
-)
+from jaxbasin.core.grid import graded_grid, uniform_grid
+from jaxbasin.core.system import FAIL, GOAL
+from jaxbasin.learn import BoxSampler, ListSampler, QConfig, SliceSampler, learn
 from jaxbasin.learn.sequential import sequential_q_learning
 from jaxbasin.learn.updates import apply_updates
-from jaxbasin.systems import FAIL, GOAL, CompassWalker, CubicLinear, Gridworld
+from jaxbasin.problems.setup import run_experiment
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+from jaxbasin.systems.compass_walker.grid import thesis_walker_grid
+from jaxbasin.systems.compass_walker.reference import walker_actuated_bound, walker_pd_reference
+from jaxbasin.systems.cubic.dynamics import CubicLinear
+from jaxbasin.systems.cubic.problem import cubic_setup
+from jaxbasin.systems.gridworld.dynamics import Gridworld
+from jaxbasin.systems.gridworld.problem import gridworld_setup
 from jaxbasin.tasks import DiscreteTask, HybridTask
 
 
@@ -188,7 +184,7 @@ def test_actuated_bound_contains_pd_and_passive_basins():
 
 
 def test_cli_learn_gridworld_writes_results(tmp_path, capsys):
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     out = tmp_path / "gw"
     assert main(["learn", "gridworld", "--episodes", "2000", "--out", str(out), "--json"]) == 0
@@ -209,7 +205,7 @@ def test_cli_learn_gridworld_writes_results(tmp_path, capsys):
 
 
 def test_cli_errors_are_clear(capsys):
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     assert main(["learn", "pogo-stick"]) == 2
     assert "known systems: gridworld, cubic, compass-walker" in capsys.readouterr().err
@@ -255,7 +251,7 @@ def test_cli_ctrl_c_then_resume_equals_an_uninterrupted_run(tmp_path):
     out = tmp_path / "run"
     # Batch 64: seconds of learning after the first checkpoint (chunks of 4096 steps), so
     # the interrupt lands mid-run (measured: after ~22k of the 600k episodes).
-    cmd = [sys.executable, "-m", "jaxbasin.cli", "learn", "cubic", "--episodes", "600000",
+    cmd = [sys.executable, "-m", "jaxbasin.cli.main", "learn", "cubic", "--episodes", "600000",
            "--batch", "64", "--out", str(out), "--seed", "2"]
     # The child must not inherit an ignored SIGINT (CI runs the suite as a background job,
     # which ignores it, and a CLI run there rightly ignores Ctrl-C too): it starts with
@@ -264,7 +260,7 @@ def test_cli_ctrl_c_then_resume_equals_an_uninterrupted_run(tmp_path):
                         "import runpy, signal, sys; "
                         "signal.signal(signal.SIGINT, signal.default_int_handler); "
                         "sys.argv = ['jaxbasin'] + sys.argv[1:]; "
-                        "runpy.run_module('jaxbasin.cli', run_name='__main__')"] + cmd[3:]
+                        "runpy.run_module('jaxbasin.cli.main', run_name='__main__')"] + cmd[3:]
     proc = subprocess.Popen(as_in_a_terminal, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.time() + 120

@@ -6,6 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import (
     MConfig,
@@ -15,8 +17,6 @@ from jaxbasin.learn.mtable import (
     sequential_mtable,
     sets_to_words,
 )
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING
 
 N_CELLS, N_GOAL, N_FAIL, N_ACTIONS = 80, 40, 5, 3
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from jaxbasin.basins import mbasin
-from jaxbasin.cli_connect import add_connect_parser
-from jaxbasin.experiments import multi_surface as ms
+from jaxbasin.cli.connect import add_connect_parser
 from jaxbasin.learn import bitset
+from jaxbasin.systems.multi_surface_ball import problem as ms
 
 EPS = (0.8, 1.0, 1.25)
 CELL = 10.0 / 256  # height cell of the default grid
@@ -217,7 +217,7 @@ def test_switch_basins_xdx_and_plots(learned, tmp_path):
             dist = np.minimum(np.abs(apex - lo), np.abs(apex - hi))
             assert np.all(dist[bad] <= CELL + 1e-4), (row["from"], r, dist[bad].max())
             assert analytic.sum() > 0
-    from jaxbasin.plots.multi_surface import plot_bouncing_ball, plot_switch_basins
+    from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball, plot_switch_basins
 
     plot_switch_basins(data).savefig(tmp_path / "switch.png")
     plot_bouncing_ball(ms.bouncing_ball_basins(n=(10, 10))).savefig(tmp_path / "ball.png")

@@ -21,11 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.experiments import push_recovery as pr
+from jaxbasin.core.system import RUNNING
 from jaxbasin.mechanics import lagrangian
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.base import RUNNING
-from jaxbasin.systems.multilink import FourLinkWalker, SevenLinkWalker
+from jaxbasin.systems.multilink import problem as pr
+from jaxbasin.systems.multilink.dynamics import FourLinkWalker, SevenLinkWalker
 
 N_STEPS = 300  # every simulate below: one static length, so the programs are shared
 SUPPORT = FourLinkWalker(hold_stiffness=0.0, hold_damping=0.0, fall_contacts=False)

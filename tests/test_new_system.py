@@ -9,9 +9,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from jaxbasin.experiments.basins import run_experiment
-from jaxbasin.experiments.problem import get, load_problem_files, names
-from jaxbasin.experiments.sweep import sweep
+from jaxbasin.problems.registry import get, load_problem_files, names
+from jaxbasin.problems.setup import run_experiment
+from jaxbasin.problems.sweep import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "damped_pendulum"
@@ -40,7 +40,7 @@ def test_learned_and_swept_through_the_public_api():
 
 
 def test_learned_and_swept_through_the_cli(tmp_path):
-    env_cmd = [sys.executable, "-m", "jaxbasin.cli", "--problems", str(PROBLEM_FILE)]
+    env_cmd = [sys.executable, "-m", "jaxbasin.cli.main", "--problems", str(PROBLEM_FILE)]
     run = lambda *a: subprocess.run([*env_cmd, *a], capture_output=True, text=True,  # noqa: E731
                                     cwd=tmp_path, timeout=600)
     res = run("learn", "damped-pendulum", "--grid", "10,10", "--episodes", "20000", "--json",
@@ -58,7 +58,7 @@ def test_learned_and_swept_through_the_cli(tmp_path):
 
 
 def test_problem_files_from_the_environment(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "jaxbasin.cli", "systems", "--json"],
+    res = subprocess.run([sys.executable, "-m", "jaxbasin.cli.main", "systems", "--json"],
                          capture_output=True, text=True, timeout=300,
                          env={**os.environ, "JAXBASIN_PROBLEMS": str(PROBLEM_FILE)})
     assert res.returncode == 0, res.stderr

@@ -22,11 +22,11 @@ from jaxbasin.basins.basin import compare_masks
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.qlearning import _bin_curve
 from jaxbasin.plots import figures
-from jaxbasin.plots.multi_surface import plot_bouncing_ball, plot_switch_basins
+from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball, plot_switch_basins
 
-MODULES = ("jaxbasin.plots", "jaxbasin.plots.figures", "jaxbasin.plots.multi_surface",
-           "jaxbasin.plots.two_carts", "jaxbasin.experiments.connect",
-           "jaxbasin.experiments.sweep", "jaxbasin.experiments.outputs", "jaxbasin.cli")
+MODULES = ("jaxbasin.plots", "jaxbasin.plots.figures", "jaxbasin.systems.multi_surface_ball.plots",
+           "jaxbasin.systems.two_carts.plots", "jaxbasin.systems.multi_surface_ball.connect_run",
+           "jaxbasin.problems.sweep", "jaxbasin.problems.outputs", "jaxbasin.cli.main")
 
 
 def _python(code: str, **env) -> str:
@@ -36,7 +36,7 @@ def _python(code: str, **env) -> str:
                           text=True, check=True, timeout=300).stdout.strip()
 
 
-_MAIN = ("import contextlib, io, sys\nfrom jaxbasin.cli import main\n"
+_MAIN = ("import contextlib, io, sys\nfrom jaxbasin.cli.main import main\n"
          "sys.argv = ['jaxbasin', 'systems']\n"
          "with contextlib.redirect_stdout(io.StringIO()):\n    main()\n"
          "import matplotlib\nprint(matplotlib.get_backend())\n")

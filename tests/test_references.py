@@ -6,10 +6,14 @@ import numpy as np
 import pytest
 from scipy.integrate import quad, solve_ivp
 
-from jaxbasin.basins.references import cubic_reference
-from jaxbasin.experiments.cubic import cubic_setup
-from jaxbasin.systems import CubicLinear
-from jaxbasin.systems.cubic import controlled_basin, controlled_basin_edge, max_push_time
+from jaxbasin.systems.cubic.dynamics import (
+    CubicLinear,
+    controlled_basin,
+    controlled_basin_edge,
+    max_push_time,
+)
+from jaxbasin.systems.cubic.problem import cubic_setup
+from jaxbasin.systems.cubic.reference import cubic_reference
 
 A, R = 1.0, 0.15
 

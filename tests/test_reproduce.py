@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxbasin.cli import main
-from jaxbasin.experiments import reproduce as rp
-from jaxbasin.experiments.problem import names
-from jaxbasin.report import report_blocks, to_markdown, verdict
+from jaxbasin.cli.main import main
+from jaxbasin.problems import reproduce as rp
+from jaxbasin.problems.registry import names
+from jaxbasin.problems.report import report_blocks, to_markdown, verdict
 
 
 def _value_iteration(rows, cols, goal, gamma, reward, sweeps=50):

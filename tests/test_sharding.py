@@ -11,8 +11,8 @@ import textwrap
 
 SCRIPT = textwrap.dedent("""
     import json, numpy as np, jax
-    from jaxbasin.experiments.compass_walker import walker_setup
-    from jaxbasin.experiments.cubic import cubic_setup
+    from jaxbasin.systems.compass_walker.problem import walker_setup
+    from jaxbasin.systems.cubic.problem import cubic_setup
     from jaxbasin.learn import learn
     out = {"devices": len(jax.devices())}
     for name, setup, n in [("cubic", cubic_setup(passive=False, batch=512), 8192),

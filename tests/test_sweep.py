@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from jaxbasin.experiments.compass_walker import sweep_counts as walker_counts
-from jaxbasin.experiments.sweep import sweep
+from jaxbasin.problems.sweep import sweep
+from jaxbasin.systems.compass_walker.problem import sweep_counts as walker_counts
 
 
 def test_cubic_sweep_converges_towards_the_analytic_basin():
@@ -29,7 +29,7 @@ def test_sweep_rejects_bad_input():
 
 
 def test_cli_sweep_json(tmp_path, capsys):
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     assert main(["sweep", "cubic", "--grids", "8,16", "--episodes-per-cell", "20",
                  "--out", str(tmp_path), "--json"]) == 0

@@ -7,20 +7,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbasin.experiments.problem import get as get_problem
-from jaxbasin.learn import ListSampler, uniform_grid
+from jaxbasin.core.grid import uniform_grid
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
+from jaxbasin.learn import ListSampler
+from jaxbasin.problems.registry import get as get_problem
 from jaxbasin.simulate import decision_step, initial_state, integrate_until_stop
-from jaxbasin.systems import (
-    FAIL,
-    GOAL,
-    RUNNING,
-    BouncingBall,
-    CompassWalker,
-    CubicLinear,
-    Gridworld,
-    MultiSurfaceBall,
-)
-from jaxbasin.systems.cubic import controlled_basin_edge
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall, MultiSurfaceBall
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+from jaxbasin.systems.cubic.dynamics import CubicLinear, controlled_basin_edge
+from jaxbasin.systems.gridworld.dynamics import Gridworld
 from jaxbasin.tasks import DiscreteTask
 
 

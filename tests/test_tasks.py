@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 import walker_oracle
 
-from jaxbasin.learn import ListSampler, QConfig, SliceSampler, learn, uniform_grid
-from jaxbasin.learn.grid import thesis_walker_grid
+from jaxbasin.core.grid import uniform_grid
+from jaxbasin.core.system import FAIL, RUNNING
+from jaxbasin.learn import ListSampler, QConfig, SliceSampler, learn
 from jaxbasin.learn.sequential import sequential_q_learning
-from jaxbasin.systems import FAIL, RUNNING, CompassWalker, Gridworld
-from jaxbasin.systems.compass_walker import heel_strike_reset
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker, heel_strike_reset
+from jaxbasin.systems.compass_walker.grid import thesis_walker_grid
+from jaxbasin.systems.gridworld.dynamics import Gridworld
 from jaxbasin.tasks import DiscreteTask, HybridTask, check_task
 
 # Slice points (θ, θ') near the passive gait and torques held for a whole step.

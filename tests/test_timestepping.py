@@ -10,10 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxbasin.core.system import RUNNING
 from jaxbasin.mechanics import ContactLaw, ContactSystem
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.base import RUNNING
-from jaxbasin.systems.two_carts import TwoCarts
+from jaxbasin.systems.two_carts.dynamics import TwoCarts
 
 MASS, G, MU = 2.0, 9.81, 0.4
 
@@ -224,7 +224,7 @@ def test_settings_validation():
 
 def test_numpy_twin_matches_jax_stepper():
     """The benchmark's hand-vectorized NumPy stepper computes the JAX stepper's states."""
-    from jaxbasin.baselines import numpy_timestepping as bench
+    from jaxbasin.systems.two_carts import numpy_twin as bench
 
     carts = TwoCarts()
     q0, v0 = bench.initial_batch(256, seed=1)

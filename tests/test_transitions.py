@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from jaxbasin.basins.basin import cells_at, compare_masks
-from jaxbasin.experiments.cubic import cubic_setup
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import MConfig, learn_mtable
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING
+from jaxbasin.systems.cubic.problem import cubic_setup
 from jaxbasin.transitions import (
     Goal,
     GridCells,
@@ -328,7 +328,7 @@ def test_mtable_fixed_point_equals_m_learning_and_exact_reachability():
 
 
 def test_cli_transitions_and_basin(cubic, tmp_path):
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     out = tmp_path / "table"
     assert main(["transitions", "cubic", "--grid", ",".join(map(str, GRID)), "--samples",
@@ -354,7 +354,7 @@ def test_cli_multi_surface_ball(tmp_path):
     table's optimistic basin of GOAL (backward reachability) and the cells whose M-table
     rows are not empty (the fixed point of M-learning's update) are two algorithms for the
     same set, and the connect verdict is drawn from the stored M-tables."""
-    from jaxbasin.cli import main
+    from jaxbasin.cli.main import main
 
     out = tmp_path / "ball"
     assert main(["transitions", "multi-surface-ball", "--grid", "32", "--samples", "8",

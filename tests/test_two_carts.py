@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from jaxbasin.cli_simulate import add_simulate_parser, check_two_carts_args
-from jaxbasin.experiments import two_carts as tc
-from jaxbasin.plots import two_carts as plots
-from jaxbasin.systems.two_carts import TwoCarts
+from jaxbasin.cli.simulate import add_simulate_parser, check_two_carts_args
+from jaxbasin.systems.two_carts import plots
+from jaxbasin.systems.two_carts import problem as tc
+from jaxbasin.systems.two_carts.dynamics import TwoCarts
 
 
 @pytest.fixture(scope="module")
@@ -174,10 +174,10 @@ def test_learning_on_the_time_stepped_carts_through_the_q_engine():
     decision-task seam. At batch 1 it equals the sequential oracle bit for bit; a touch of
     the wall ends an episode as FAIL; and learning pushes cart 1 into the band: the mean
     return of the last episodes is far above that of the first."""
-    from jaxbasin.experiments.two_carts import carts_task
+    from jaxbasin.core.system import FAIL
     from jaxbasin.learn import QConfig, learn
     from jaxbasin.learn.sequential import sequential_q_learning
-    from jaxbasin.systems.base import FAIL
+    from jaxbasin.systems.two_carts.problem import carts_task
     from jaxbasin.tasks import check_task
 
     task = carts_task()
@@ -196,9 +196,9 @@ def test_m_tables_on_the_time_stepped_carts_through_the_m_engine():
     """The unchanged M engine on the same time-stepped task: at batch 1 its table equals the
     plain-Python oracle's sets (the task's functions called one state at a time), and it
     records goal cells."""
-    from jaxbasin.experiments.two_carts import carts_task
     from jaxbasin.learn import bitset
     from jaxbasin.learn.mtable import MConfig, learn_mtable, sequential_mtable, sets_to_words
+    from jaxbasin.systems.two_carts.problem import carts_task
 
     task = carts_task()
     cell, goal_cell = jax.jit(task.cell), jax.jit(task.goal_cell)

@@ -8,11 +8,11 @@ import pytest
 
 from jaxbasin.basins.basin import compare_masks
 from jaxbasin.basins.verified import verified_basin
-from jaxbasin.experiments.basins import run_experiment
-from jaxbasin.experiments.compass_walker import walker_setup
-from jaxbasin.experiments.cubic import cubic_setup
+from jaxbasin.core.system import GOAL, RUNNING
+from jaxbasin.problems.setup import run_experiment
 from jaxbasin.simulate import decision_step, initial_state
-from jaxbasin.systems import GOAL, RUNNING
+from jaxbasin.systems.compass_walker.problem import walker_setup
+from jaxbasin.systems.cubic.problem import cubic_setup
 
 
 def sequential_verified(task, q0, states, horizon):

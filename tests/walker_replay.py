@@ -14,8 +14,9 @@ import jax.numpy as jnp
 import numpy as np
 import walker_oracle as oracle
 
+from jaxbasin.core.system import RUNNING
 from jaxbasin.simulate import decision_step, initial_state
-from jaxbasin.systems import RUNNING, CompassWalker
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 
 
 def pd_indices(x, gain, ref, levels, xp):

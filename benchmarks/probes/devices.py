@@ -15,8 +15,8 @@ import time
 import jax
 import numpy as np
 
-from jaxbasin.experiments.compass_walker import walker_setup
 from jaxbasin.learn import learn
+from jaxbasin.systems.compass_walker.problem import walker_setup
 
 
 def measure(setup, episodes: int, devices: int) -> tuple[float, float, np.ndarray]:

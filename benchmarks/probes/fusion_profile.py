@@ -33,8 +33,8 @@ SKIP = ("ThunkExecutor", "$", "Pjit", "Slinky")
 
 
 def walker_loop(steps: int = 16):
-    from jaxbasin.experiments.compass_walker import walker_setup
     from jaxbasin.learn import qlearning as ql
+    from jaxbasin.systems.compass_walker.problem import walker_setup
 
     setup = walker_setup()
     task, cfg = setup.task, setup.cfg
@@ -47,9 +47,9 @@ def walker_loop(steps: int = 16):
 
 
 def mtable_loop(steps: int = 4):
-    from jaxbasin.experiments.multi_surface import MultiSurfaceSetup
     from jaxbasin.learn import mtable as mt
     from jaxbasin.learn.rng import run_keys
+    from jaxbasin.systems.multi_surface_ball.problem import MultiSurfaceSetup
 
     setup = MultiSurfaceSetup()
     task, cfg = setup.task(1, 2), setup.mconfig()

@@ -18,12 +18,12 @@ import time
 import jax
 import jax.numpy as jnp
 
-from jaxbasin.experiments.compass_walker import walker_setup
 from jaxbasin.learn import qlearning as ql
 from jaxbasin.learn import updates
 from jaxbasin.learn.slots import start_states
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import rk4_step
+from jaxbasin.systems.compass_walker.problem import walker_setup
 
 N = 16
 
@@ -73,7 +73,7 @@ def main():
         return jax.lax.fori_loop(0, N, body, (q, updates.empty_tally(q, s)))[0]
 
     # The task is a jit argument, as in ``learn``: closed over, its parameters would be
-    # compile-time constants and ``jaxbasin.fusion.apart`` would be inlined (fused as before).
+    # compile-time constants and ``jaxbasin.core.fusion.apart`` would be inlined (fused as before).
     whole = jax.jit(lambda task, q, sl: ql._q_chunk(task, cfg, q, sl, seed, 10**9, N)[:2])
     parts = {
         "learn_step (whole)": (lambda: best_ms(whole, task, q, slots)),

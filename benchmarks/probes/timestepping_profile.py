@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/probes/timestepping_profile.py [--batch 4096] [--steps 300]
                                                                [--iterations 50] [--hlo FILE]
 
-Compiles the benchmark's JAX side (``jaxbasin.baselines.numpy_timestepping``, as
+Compiles the benchmark's JAX side (``jaxbasin.systems.two_carts.numpy_twin``, as
 ``jaxbasin bench two-carts`` runs it: ``--steps`` Moreau steps
 of ``--batch`` two-cart instances in one ``fori_loop``, the system a ``jit`` argument),
 prints the optimized HLO's shape (fusions, ``while`` loops, custom calls, the largest fused
@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from benchmarks.probes.fusion_profile import profile  # the same per-thunk profiler
-from jaxbasin.baselines import numpy_timestepping as bench
+from jaxbasin.systems.two_carts import numpy_twin as bench
 
 
 def hlo_summary(text: str, top: int = 5) -> dict:
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     p.add_argument("--top", type=int, default=15, help="how many thunks to print")
     p.add_argument("--hlo", help="write the optimized HLO to this file")
     args = p.parse_args(argv)
-    from jaxbasin.systems.two_carts import TwoCarts
+    from jaxbasin.systems.two_carts.dynamics import TwoCarts
 
     carts = TwoCarts()
     run, compile_s = bench.jax_runner(carts, args.batch, args.steps, args.iterations)

@@ -1,5 +1,5 @@
 """float32 sine/cosine throughput on this backend: ``jnp.sin``/``jnp.cos`` vs
-``jaxbasin.fastmath``, in one run.
+``jaxbasin.core.fastmath``, in one run.
 
     .venv/bin/python benchmarks/probes/trig.py
 
@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin import fastmath
+from jaxbasin.core import fastmath
 
 N_VALUES, N_ITER, RUNS = 65536, 200, 15
 

@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 
 import jaxbasin.learn.qlearning as ql
-from jaxbasin.experiments.compass_walker import walker_setup
 from jaxbasin.learn.config import UPDATE_RULES
+from jaxbasin.systems.compass_walker.problem import walker_setup
 
 
 def main():

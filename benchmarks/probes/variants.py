@@ -36,7 +36,7 @@ import numpy as np
 
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import SimState, initial_state, rk4_step
-from jaxbasin.systems import CompassWalker
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 
 HORIZON = 10
 

@@ -4,8 +4,8 @@ guards, guard_enabled, reset, terminal_events per guard (docs/hybrid_systems.md)
 
 import jax.numpy as jnp
 
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 
 
 @pytree_dataclass

@@ -4,9 +4,11 @@ import jax.numpy as jnp
 import numpy as np
 from pendulum import DampedPendulum
 
-from jaxbasin.experiments.basins import Setup, raster
-from jaxbasin.experiments.problem import Problem, SweepPlan, register
-from jaxbasin.learn import BoxSampler, QConfig, uniform_grid
+from jaxbasin.core.grid import uniform_grid
+from jaxbasin.learn import BoxSampler, QConfig
+from jaxbasin.problems.problem import Problem, SweepPlan
+from jaxbasin.problems.registry import register
+from jaxbasin.problems.setup import Setup, raster
 from jaxbasin.tasks import HybridTask
 
 WINDOW = ((-np.pi, np.pi), (-4.0, 4.0))

@@ -41,8 +41,8 @@ import numpy as np
 
 from jaxbasin.balance.queries import SequenceAnswer
 from jaxbasin.balance.subtasks import SubtaskTables
+from jaxbasin.core.system import GOAL, RUNNING
 from jaxbasin.learn import bitset
-from jaxbasin.systems.base import GOAL, RUNNING
 
 _RUNNERS: dict = {}
 

@@ -42,9 +42,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.balance.modes import ModeSpace
-from jaxbasin.learn.grid import Grid
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import FAIL, GOAL, RUNNING, check_positive_int
+from jaxbasin.core.grid import Grid
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import FAIL, GOAL, RUNNING, check_positive_int
 
 
 @pytree_dataclass

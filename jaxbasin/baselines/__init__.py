@@ -1,7 +1,7 @@
 """Baselines for the batched JAX learners: the same problems, solved the ways one would without
 JAX (``jaxbasin bench`` measures them in the same run as the engines).
 
-- ``problem``: the Q problem (``Problem``) read from a ``jaxbasin.experiments.basins.Setup``
+- ``problem``: the Q problem (``Problem``) read from a ``jaxbasin.problems.setup.Setup``
   (walker or cubic), shared by the two Q baselines: parameters, grid, start distribution,
   learning constants.
 - ``numpy_q``: ``numpy_vectorized``, the hand-vectorized NumPy Q learner over the batch

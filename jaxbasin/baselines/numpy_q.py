@@ -1,6 +1,6 @@
 """The hand-vectorized NumPy Q learner, the strongest "no JAX" baseline we could write quickly.
 
-``numpy_vectorized`` learns the problem of a ``jaxbasin.experiments.basins.Setup``
+``numpy_vectorized`` learns the problem of a ``jaxbasin.problems.setup.Setup``
 (``jaxbasin.baselines.problem``) by NumPy over the whole batch: the same fixed-step float32
 RK4 (with k1 carried over, 4 vector-field evaluations per substep), arrays of shape (B,) per
 state component, episodes that have ended are *dropped* from the arrays (compaction,
@@ -34,7 +34,7 @@ from jaxbasin.baselines.problem import (
 
 
 def cell_index(problem: Problem, x) -> np.ndarray:
-    """Flat C-order cell index of states x (d, n), the clip rule of jaxbasin.learn.grid."""
+    """Flat C-order cell index of states x (d, n), the clip rule of jaxbasin.core.grid."""
     flat = np.zeros(x.shape[1], np.int64)
     for i, (inner, n) in enumerate(zip(problem.inner_edges, problem.shape, strict=True)):
         flat = flat * n + np.searchsorted(inner, x[i], side="right")

@@ -2,7 +2,7 @@
 
 Both ``jaxbasin.baselines.numpy_q.numpy_vectorized`` and
 ``jaxbasin.baselines.scipy_episodes.scipy_per_episode`` take a
-``jaxbasin.experiments.basins.Setup`` (``walker_setup`` or ``cubic_setup``) and read from it,
+``jaxbasin.problems.setup.Setup`` (``walker_setup`` or ``cubic_setup``) and read from it,
 through ``problem_from_setup``, everything that defines the problem: the system's parameters
 (slope, torque levels, decision interval, RK4 substeps, lift-off test), the grid edges, the
 start distribution (``sample_starts``), the horizon and the learning constants (α, γ,
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-RUNNING, GOAL, FAIL = 0, 1, 2  # the status codes of jaxbasin.systems.base
+RUNNING, GOAL, FAIL = 0, 1, 2  # the status codes of jaxbasin.core.system
 
 F32 = np.float32
 

@@ -1,6 +1,6 @@
 """The per-episode scipy Q learner: what the thesis did (§5.2.1, Matlab ode45).
 
-``scipy_per_episode`` learns the problem of a ``jaxbasin.experiments.basins.Setup``
+``scipy_per_episode`` learns the problem of a ``jaxbasin.problems.setup.Setup``
 (``jaxbasin.baselines.problem``) one episode at a time, one ``scipy.integrate.solve_ivp``
 call per decision interval with event detection (heel strike; falls, over-reach and
 lift-off as terminal events), plain Python Q updates. Integrator: RK45 with rtol = 1e-6,

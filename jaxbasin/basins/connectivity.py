@@ -28,7 +28,7 @@ Reduced basins: B^red_n = B_n(G^red_n).
   be made, i.e. Alg. 6.1 on the unrolled chain (n, n+1, ..., n+N-1, n). It is not a verdict
   by itself: a round that can be made once can be made forever only for systems where a
   round never loses "height" and success is monotone in it (the multi-surface ball with a
-  per-cycle height ratio >= 1, ``jaxbasin.experiments.multi_surface``).
+  per-cycle height ratio >= 1, ``jaxbasin.systems.multi_surface_ball.problem``).
 
 Deviations from the printed pseudo-code (it has loop-control slips; the intent, from the
 text of §6.1.2, is implemented):

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.systems.base import GOAL, RUNNING
+from jaxbasin.core.system import GOAL, RUNNING
 
 
 def _rollouts(task, q0, x0, first, horizon: int):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import GOAL, check_range
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import GOAL, check_range
 
 #: How colliding TD errors are summed (``jaxbasin.learn.updates.apply_updates``).
 UPDATE_RULES = ("scatter", "sorted")

@@ -51,6 +51,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import GOAL, RUNNING
 from jaxbasin.learn import bitset
 from jaxbasin.learn.distributed import batch_sharding, replicated, to_global, to_host
 from jaxbasin.learn.rng import (
@@ -61,8 +63,6 @@ from jaxbasin.learn.rng import (
     uniform_action,
 )
 from jaxbasin.learn.slots import Slots, advance, init_slots, run_steps
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import GOAL, RUNNING
 from jaxbasin.tasks import check_task
 
 __all__ = ["MConfig", "MResult", "episode_uniforms", "init_mtable", "learn_mtable",
@@ -177,7 +177,7 @@ def m_step(task, cfg: MConfig, m, slots: Slots, seed, total_episodes,
         return bitset.union_reduce(m[jax.vmap(task.cell)(st2)], axis=1)
 
     # Only read where some slot goes on (apart from the rows' select, which would recompute
-    # the cells per word read otherwise; jaxbasin.fusion).
+    # the cells per word read otherwise; jaxbasin.core.fusion).
     onward = jax.lax.cond(jnp.any(write & running), onward_rows,
                           lambda m, _: jnp.zeros((s.shape[0], m.shape[-1]), m.dtype), m, st2)
     flat = s * n_actions + a

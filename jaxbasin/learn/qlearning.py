@@ -39,7 +39,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.fusion import apart
+from jaxbasin.core.fusion import apart
+from jaxbasin.core.system import RUNNING
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.distributed import batch_sharding, replicated, to_global, to_host
 from jaxbasin.learn.resume import LearnState
@@ -59,7 +60,6 @@ from jaxbasin.learn.updates import (
     empty_tally,
     rewards_for,
 )
-from jaxbasin.systems.base import RUNNING
 
 
 def init_tables(key, cfg: QConfig, n_cells: int, n_actions: int):
@@ -115,7 +115,7 @@ def learn_step(task, cfg: QConfig, q, slots: Slots, seed, total_episodes,
     a, s, can_act = choose_actions(task, cfg, q[0], st, slots.episode, slots.t, seed)
     alive = busy & (jax.vmap(task.status)(st) == RUNNING) & can_act
     st2 = jax.vmap(task.step)(st, a)
-    # Apart from the gather below, which recomputed it per table value read (jaxbasin.fusion).
+    # Apart from the gather below, which recomputed it per table value read (jaxbasin.core.fusion).
     s2 = apart(jnp.any(alive), jax.vmap(task.cell), st2, skip=True)
     status = jax.vmap(task.status)(st2)
     stopped = status != RUNNING

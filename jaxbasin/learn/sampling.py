@@ -13,7 +13,7 @@ from collections.abc import Callable
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.core.pytree import pytree_dataclass, static_field
 
 
 @pytree_dataclass

@@ -14,10 +14,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbasin.core.system import RUNNING
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.qlearning import init_tables
 from jaxbasin.learn.rng import run_keys, stream_uniform
-from jaxbasin.systems.base import RUNNING
 
 
 def sequential_q_learning(task, cfg: QConfig, episodes: int, seed: int = 0) -> np.ndarray:

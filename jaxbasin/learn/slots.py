@@ -19,10 +19,10 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from jaxbasin.fusion import apart
+from jaxbasin.core.fusion import apart
+from jaxbasin.core.pytree import pytree_dataclass
 from jaxbasin.learn.distributed import pin_batch
 from jaxbasin.learn.rng import start_uniforms
-from jaxbasin.pytree import pytree_dataclass
 
 
 @pytree_dataclass

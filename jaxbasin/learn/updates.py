@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import jax
 import jax.numpy as jnp
 
-from jaxbasin.pytree import pytree_dataclass
+from jaxbasin.core.pytree import pytree_dataclass
 
 if TYPE_CHECKING:
     from jaxbasin.learn.config import QConfig

@@ -35,9 +35,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import check_range
 from jaxbasin.mechanics import lagrangian
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import check_range
 
 GapFunction = Callable[[jax.Array], jax.Array]
 

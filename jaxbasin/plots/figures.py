@@ -5,7 +5,7 @@ Every colour and line has a legend entry or a colorbar; cells that were never cr
 not occur on the slice (a mask that is all True or all False there) is named as such in the
 legend instead of promising a line that is not drawn. Nothing is computed here beyond the
 thresholds that decide what is drawn. No backend is chosen: in a notebook the figures show
-inline, the command line writes them with Agg (``jaxbasin.cli.main``).
+inline, the command line writes them with Agg (``jaxbasin.cli.main.main``).
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import patheffects
-from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
@@ -28,12 +27,12 @@ INSIDE_COLOUR = "tab:blue"
 OUTSIDE_COLOUR = "white"
 
 
-def _extent(a, b):
+def cell_extent(a, b):
     da, db = a[1] - a[0], b[1] - b[0]
     return [a[0] - da / 2, a[-1] + da / 2, b[0] - db / 2, b[-1] + db / 2]
 
 
-def _edge(ax, a, b, mask, label: str, color, lw: float = 1.2, ls: str = "-",
+def draw_edge(ax, a, b, mask, label: str, color, lw: float = 1.2, ls: str = "-",
           path_effects=None) -> Line2D:
     """Draw the edge of the boolean ``mask`` (len(a), len(b)) and return its legend handle;
     a mask without an edge on the slice draws nothing and says so in its label."""
@@ -55,7 +54,7 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     (colour, viridis), points never credited (max_a Q <= eps, grey), the learned basin's edge
     (max_a Q > eps, white), the verified basin's edge (greedy rollouts reach the goal,
     orange) and the reference's edge (black dashed), with a legend and the three scores of
-    each read-out in the title. ``experiment``: a ``jaxbasin.experiments.basins.Experiment``;
+    each read-out in the title. ``experiment``: a ``jaxbasin.problems.setup.Experiment``;
     returns the figure."""
     setup = experiment.setup
     (na, a), (nb, b) = setup.axes.items()
@@ -63,17 +62,17 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     credited = experiment.value > setup.cfg.eps
     value = np.where(credited, experiment.value, np.nan)
     cmap = plt.get_cmap("viridis").with_extremes(bad=NEVER_CREDITED)
-    im = ax.imshow(value.T, origin="lower", extent=_extent(a, b), aspect="auto",
+    im = ax.imshow(value.T, origin="lower", extent=cell_extent(a, b), aspect="auto",
                    cmap=cmap, interpolation="nearest")
     ax.figure.colorbar(im, ax=ax, label="max_a Q (points above eps)")
     outline = [patheffects.withStroke(linewidth=2.6, foreground="black")]
-    handles = [_edge(ax, a, b, experiment.mask, "learned: max_a Q > eps", color="white",
+    handles = [draw_edge(ax, a, b, experiment.mask, "learned: max_a Q > eps", color="white",
                      lw=1.2, path_effects=outline)]
     if experiment.verified is not None:
-        handles.append(_edge(ax, a, b, experiment.verified,
+        handles.append(draw_edge(ax, a, b, experiment.verified,
                              "verified: greedy rollouts reach the goal", color="tab:orange",
                              lw=1.4))
-    handles.append(_edge(ax, a, b, setup.reference, f"reference: {setup.reference_name}",
+    handles.append(draw_edge(ax, a, b, setup.reference, f"reference: {setup.reference_name}",
                          color="black", lw=1.5, ls="--"))
     if not credited.all():
         handles.append(Patch(color=NEVER_CREDITED, label="never credited: max_a Q <= eps"))
@@ -92,62 +91,6 @@ def plot_basin(experiment, ax=None, title: str | None = None):
     return ax.figure
 
 
-def plot_gridworld(value, move, goal, eps: float = 0.01, system: str = "gridworld"):
-    """Fig. 4.4: max_a Q per cell with its number (a) and the greedy move as an arrow (b).
-
-    ``value`` (rows, cols) max_a Q, ``move`` (rows, cols, 2) the greedy move (d_row, d_col),
-    ``goal`` (row, col). The goal cell (its table row is never updated) is drawn white and
-    marked G; cells with max_a Q <= ``eps`` (never credited) grey, without a number or an
-    arrow. Returns the figure."""
-    value = np.asarray(value, float)
-    rows, cols = value.shape
-    goal = tuple(int(g) for g in goal)
-    credited = value > eps
-    credited[goal] = False
-    shown = np.where(credited, value, np.nan)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 4.6))
-    cmap = plt.get_cmap("viridis").with_extremes(bad=NEVER_CREDITED)
-    im = a1.imshow(shown, cmap=cmap)
-    fig.colorbar(im, ax=a1, label="max_a Q(s, a)", shrink=0.85)
-    a1.add_patch(plt.Rectangle((goal[1] - 0.5, goal[0] - 0.5), 1, 1, color=GOAL_COLOUR))
-    lo, hi = (np.nanmin(shown), np.nanmax(shown)) if credited.any() else (0.0, 1.0)
-    for r in range(rows):
-        for c in range(cols):
-            if (r, c) == goal:
-                a1.text(c, r, "G", ha="center", va="center", fontsize=12)
-            elif credited[r, c]:
-                bright = (value[r, c] - lo) > 0.6 * (hi - lo)
-                a1.text(c, r, f"{value[r, c]:.2f}", ha="center", va="center", fontsize=9,
-                        color="black" if bright else "white")
-    a1.set_title(f"{system}: max_a Q per cell (thesis Fig. 4.4a)", fontsize=10)
-    at_goal = np.zeros_like(credited)
-    at_goal[goal] = True
-    a2.imshow(np.where(credited | at_goal, 0.0, np.nan),
-              cmap=ListedColormap(["white"]).with_extremes(bad=NEVER_CREDITED), vmin=0,
-              vmax=1)
-    for r in range(rows):
-        for c in range(cols):
-            if (r, c) == goal:
-                a2.text(c, r, "G", ha="center", va="center", fontsize=12)
-                continue
-            if not credited[r, c]:
-                continue
-            dr, dc = move[r, c]
-            a2.arrow(c - 0.25 * dc, r - 0.25 * dr, 0.4 * dc, 0.4 * dr, head_width=0.15,
-                     length_includes_head=True, color="k")
-    a2.set_title(f"{system}: greedy action per cell (thesis Fig. 4.4b)", fontsize=10)
-    for a in (a1, a2):
-        a.set_xticks(range(cols))
-        a.set_yticks(range(rows))
-        a.set_xlabel("column")
-        a.set_ylabel("row")
-    handles = [Patch(facecolor=GOAL_COLOUR, edgecolor="k", label="G: the goal cell")]
-    if (~credited).sum() > 1:
-        handles.append(Patch(color=NEVER_CREDITED, label="never credited: max_a Q <= eps"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
-               frameon=False)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
-    return fig
 
 
 def curve_episodes(curve, batch: int, episodes: int | None = None) -> np.ndarray:
@@ -188,37 +131,6 @@ def plot_learning_curve(curve, batch: int, ax=None, episodes: int | None = None,
     return ax.figure
 
 
-def plot_pd_basins(data, learned=None, labels=("θ (rad)", "θ' (rad/τ)"),
-                   system: str = "compass walker"):
-    """Fig. 5.8: the basin of the PD swing-leg controller for each gain K (blue, by
-    simulation), the actuated bound (black dashed) and the learned basin if given (red), on
-    the slice. ``data`` from ``jaxbasin.experiments.compass_walker.pd_basins``; ``learned``
-    a mask on the same slice; ``labels`` of the two slice axes. Returns the figure."""
-    theta, dtheta = data["theta"], data["dtheta"]
-    gains = sorted(data["basins"])
-    fig, axes = plt.subplots(1, len(gains), figsize=(4 * len(gains), 4.0), sharey=True,
-                             squeeze=False)
-    two = ListedColormap([OUTSIDE_COLOUR, INSIDE_COLOUR])
-    handles = []
-    for i, (ax, k) in enumerate(zip(axes[0], gains, strict=True)):
-        ax.imshow(np.asarray(data["basins"][k], float).T, origin="lower",
-                  extent=_extent(theta, dtheta), aspect="auto", cmap=two, vmin=0, vmax=1,
-                  interpolation="nearest")
-        hs = [_edge(ax, theta, dtheta, data["bound"],
-                    "actuated bound (Wisse et al. 2005)", color="black", ls="--", lw=1.3)]
-        if learned is not None:
-            hs.append(_edge(ax, theta, dtheta, learned, "learned basin: max_a Q > eps",
-                            color="tab:red", lw=1.3))
-        if i == 0:
-            handles = [Patch(color=INSIDE_COLOUR, label="PD basin: the walker takes a step "
-                             "(simulated)"), *hs]
-        ax.set_title(f"{system}, PD swing leg, K = {k:g}", fontsize=9)
-        ax.set_xlabel(labels[0])
-    axes[0][0].set_ylabel(labels[1])
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
-               frameon=False)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return fig
 
 
 def save_figure(fig, out_dir, name: str) -> str:
@@ -249,7 +161,7 @@ def save_experiment_figures(experiment, out_dir, figures=None) -> list[str]:
 
 def plot_sweep(curves: dict, system: str):
     """IoU, precision and recall against cell size (log axis, finer to the right);
-    ``curves`` from ``jaxbasin.experiments.sweep.sweep_curves``. Returns the figure."""
+    ``curves`` from ``jaxbasin.problems.sweep.sweep_curves``. Returns the figure."""
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for key, marker, label in (("iou", "o", "IoU"), ("precision", "s", "precision"),
                                ("recall", "^", "recall")):

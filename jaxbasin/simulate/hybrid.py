@@ -36,7 +36,7 @@ accurate location (an RK4 re-integration and a Newton correction) runs once at t
 the decision. Under ``vmap`` a ``lax.cond`` becomes a ``select`` that runs both branches for
 every episode, so this keeps the rare work from being paid by all at every step. The step's
 test (step-end vector field, crossing, terminal sets) is compiled apart from the step's
-outputs (``jaxbasin.fusion.apart``): fused into each of them, XLA computed it four times.
+outputs (``jaxbasin.core.fusion.apart``): fused into each of them, XLA computed it four times.
 
 All functions are pure and work under ``jit`` and ``vmap``. Times are in the system's time
 unit (normalized time τ for the compass walker).
@@ -49,9 +49,9 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxbasin.fusion import apart
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import RUNNING, ZENO
+from jaxbasin.core.fusion import apart
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import RUNNING, ZENO
 
 _PENDING = -1  # internal: a terminal event found but not yet located (end of decision)
 
@@ -63,7 +63,7 @@ class SimState:
     """State of one trajectory.
 
     x: (n,) continuous state; mode: () int32 discrete mode; status: () int32 (RUNNING, GOAL,
-    FAIL, ZENO, HALT: ``jaxbasin.systems.base``); t: () time since the start; events: () int32
+    FAIL, ZENO, HALT: ``jaxbasin.core.system``); t: () time since the start; events: () int32
     number of events applied.
     """
 
@@ -396,7 +396,7 @@ def _segment(system, state: SimState, f0, u, r, settings: IntegratorSettings, pr
     """For systems with non-terminal events: integrate the remaining ``r`` of a step from
     ``state`` with one RK4 step, find its first event, and apply it if non-terminal (then the
     caller continues the rest of the step) or defer it if terminal. The detection and the
-    jump are each compiled apart (``jaxbasin.fusion.apart``, on the unbatched runtime
+    jump are each compiled apart (``jaxbasin.core.fusion.apart``, on the unbatched runtime
     predicate ``pred``) from the outputs that select between them.
 
     Returns (state, f at the new state, time still to integrate in this step, pending

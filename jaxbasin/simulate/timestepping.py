@@ -50,11 +50,11 @@ error and positions may penetrate by up to ``½Δt |γ_N⁻|``); resting contact
 velocity scale, which is why the default tolerance is 1e-5 (m/s).
 
 The system is any object with the methods of ``ComplementaritySystem`` (for example
-``jaxbasin.mechanics.ContactSystem`` or ``jaxbasin.systems.two_carts.TwoCarts``).
+``jaxbasin.mechanics.ContactSystem`` or ``jaxbasin.systems.two_carts.dynamics.TwoCarts``).
 
 Example::
 
-    from jaxbasin.systems.two_carts import TwoCarts
+    from jaxbasin.systems.two_carts.dynamics import TwoCarts
     carts = TwoCarts()
     settings = TimeStepSettings(dt=1e-3)
     s0 = initial_state(carts, carts.initial_q(), carts.initial_v())
@@ -70,9 +70,9 @@ import jax
 import jax.numpy as jnp
 import jax.scipy.linalg  # noqa: F401  (jax.scipy.linalg.cho_solve)
 
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import RUNNING, UNSOLVED, check_positive_int, check_range
 from jaxbasin.mechanics import contacts as ct
-from jaxbasin.pytree import pytree_dataclass, static_field
-from jaxbasin.systems.base import RUNNING, UNSOLVED, check_positive_int, check_range
 
 
 class ComplementaritySystem(Protocol):

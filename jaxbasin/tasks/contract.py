@@ -11,7 +11,7 @@ A decision task (docs/tasks.md) is a pytree (so it can be passed to ``jit``) wit
 ``step(state, a)``   state, a () int32 -> the state after decision ``a`` (a fixed interval,
                      an event, a move: the adapter decides)
 ``status(state)``    -> () int32: RUNNING, or the code that ended the episode (GOAL is
-                     rewarded; ``jaxbasin.systems.base`` lists the codes)
+                     rewarded; ``jaxbasin.core.system`` lists the codes)
 ``cell(state)``      -> () int32 in [0, n_cells): any map (a grid over some components, a
                      Poincaré section, reduced coordinates)
 ``allowed``          None (every action, always) or ``allowed(state) -> (A,) bool``; a state

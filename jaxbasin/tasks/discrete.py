@@ -13,10 +13,10 @@ from typing import Any
 
 import jax.numpy as jnp
 
-from jaxbasin.learn.grid import Grid
-from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.core.grid import Grid
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import RUNNING
 from jaxbasin.simulate.hybrid import SimState, initial_state
-from jaxbasin.systems.base import RUNNING
 from jaxbasin.tasks.contract import GridTask
 
 

@@ -24,8 +24,9 @@ from typing import Any
 
 import jax.numpy as jnp
 
-from jaxbasin.learn.grid import Grid
-from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.core.grid import Grid
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import FAIL, HALT, RUNNING
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import (
     IntegratorSettings,
@@ -33,7 +34,6 @@ from jaxbasin.simulate.hybrid import (
     initial_state,
     integrate_until_stop,
 )
-from jaxbasin.systems.base import FAIL, HALT, RUNNING
 from jaxbasin.tasks.contract import GridTask
 
 
@@ -61,7 +61,7 @@ class HybridTask(GridTask):
     """A hybrid system as a decision task (module docstring).
 
     Args:
-      system: the hybrid system (``jaxbasin.systems.base.HybridSystem``).
+      system: the hybrid system (``jaxbasin.core.system.HybridSystem``).
       grid: the table's cells, over ``features(x)``.
       sampler: where episodes start (``jaxbasin.learn.sampling``).
       seed_policy: optional heuristic ``seed_policy(x) -> action`` (static).

@@ -20,15 +20,15 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from jaxbasin.learn.grid import Grid
-from jaxbasin.pytree import pytree_dataclass, static_field
+from jaxbasin.core.grid import Grid
+from jaxbasin.core.pytree import pytree_dataclass, static_field
+from jaxbasin.core.system import RUNNING, check_positive_int
 from jaxbasin.simulate.timestepping import (
     TimeStepSettings,
     TimeStepState,
     initial_state,
     moreau_step,
 )
-from jaxbasin.systems.base import RUNNING, check_positive_int
 from jaxbasin.tasks.contract import GridTask
 
 
@@ -37,7 +37,7 @@ class TimeSteppedTask(GridTask):
     """A contact system as a decision task (module docstring).
 
     Args:
-      system: a ``ComplementaritySystem`` (``jaxbasin.systems.two_carts.TwoCarts``, ...).
+      system: a ``ComplementaritySystem`` (``jaxbasin.systems.two_carts.dynamics.TwoCarts``, ...).
       settings: the time-stepper's settings (its step ``dt``).
       controls: (A, n) generalized forces, one row per action.
       grid: the table's cells, over ``features(state)``.

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from jaxbasin.core.system import GOAL, STATUS_NAMES
 from jaxbasin.learn.bitset import np_pack
-from jaxbasin.systems.base import GOAL, STATUS_NAMES
 from jaxbasin.transitions.table import N_CODES, NOT_ALLOWED, TransitionTable
 
 OUT_RULES = ("clip", "fail", "goal")

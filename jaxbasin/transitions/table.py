@@ -30,7 +30,7 @@ Where the sample points come from is a *cell geometry*: an object with ``n_unifo
 and ``outside(state)`` (whether a running state left the grid). ``GridCells`` serves every
 task with a ``grid`` over the state's first components and ``at(point)`` (``HybridTask``,
 ``DiscreteTask``, ``TimeSteppedTask``); a task with other cells supplies its own (the
-multi-surface ball's, ``jaxbasin.experiments.transitions``).
+multi-surface ball's, ``jaxbasin.problems.transitions``).
 """
 
 from __future__ import annotations
@@ -43,9 +43,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbasin.core.pytree import pytree_dataclass
+from jaxbasin.core.system import GOAL, RUNNING
 from jaxbasin.learn.rng import stream_uniform
-from jaxbasin.pytree import pytree_dataclass
-from jaxbasin.systems.base import GOAL, RUNNING
 
 #: Status code of a sample at which the action is not allowed (``task.allowed``).
 NOT_ALLOWED = 7

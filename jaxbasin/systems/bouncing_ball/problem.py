@@ -1,0 +1,19 @@
+"""The bouncing ball (thesis §6.2.1, Fig. 6.5; docs/systems.md): x'' = -g, bounce
+x'+ = -ε x'-. A system of the library (``jaxbasin systems``), simulated by the hybrid
+integrator; its learning tasks are the multi-surface ball's (``jaxbasin.experiments.
+multi_surface``).
+"""
+
+from __future__ import annotations
+
+from jaxbasin.problems.problem import Problem
+from jaxbasin.problems.registry import register
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall
+
+PROBLEM = register(Problem(
+    name="bouncing-ball",
+    order=40,
+    description="x'' = -g, bounce x'+ = -ε x'-; goal: rebound faster than c (§6.2.1)",
+    system=BouncingBall,
+    engine="simulate",
+))
