@@ -26,17 +26,14 @@ import numpy as np
 
 from jaxbasin.basins.basin import compare_masks
 from jaxbasin.problems.setup import run_experiment
+from jaxbasin.systems.compass_contact.gait import find_contact_gait, map_convergence
 from jaxbasin.systems.compass_contact.plots import (
     plot_basin_comparison,
     plot_map_convergence,
     plot_walk,
 )
-from jaxbasin.systems.compass_contact.problem import (
-    contact_walker_setup,
-    find_contact_gait,
-    map_convergence,
-    simulate_walker,
-)
+from jaxbasin.systems.compass_contact.problem import contact_walker_setup
+from jaxbasin.systems.compass_contact.simulate import simulate_contact_walker
 from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.systems.compass_walker.gait import find_period_one_gait
 from jaxbasin.systems.compass_walker.problem import walker_setup
@@ -86,7 +83,7 @@ def main():
                                       gait["period"] - ode_gait.period],
                        "iterations": gait["iterations"], "last_change": gait["change"],
                        "seconds": time.perf_counter() - t0}
-    walk = simulate_walker(gait["theta"], gait["dtheta"], t_final=12.0)
+    walk = simulate_contact_walker(gait["theta"], gait["dtheta"], t_final=12.0)
     plot_walk(walk, every=200).savefig(FIGURES / "compass_contact_walk.png", dpi=110)
     summary["walk"] = {"strikes": int(walk["strikes"].sum()),
                        "modes_seen": sorted({int(m) for m in walk["modes"][1:]}),

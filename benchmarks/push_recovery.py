@@ -34,20 +34,25 @@ def main() -> None:
                     help="contact residual accepted (m/s); default PUSH_TOLERANCE (1e-5)")
     args = ap.parse_args()
 
-    from jaxbasin.systems.multilink import problem as pr
     from jaxbasin.systems.multilink.dynamics import FourLinkWalker
     from jaxbasin.systems.multilink.plots import (
         plot_learning_curve,
         plot_push_basin,
         plot_stick_strip,
     )
+    from jaxbasin.systems.multilink.push_recovery import (
+        PUSH_TOLERANCE,
+        learn_push_basin,
+        pushed_state,
+    )
+    from jaxbasin.systems.multilink.simulate import simulate_multilink
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    res = pr.learn_push_basin(episodes=args.episodes, batch=args.batch, seed=args.seed,
+    res = learn_push_basin(episodes=args.episodes, batch=args.batch, seed=args.seed,
                               n_random=args.random,
-                              tolerance=args.tolerance or pr.PUSH_TOLERANCE)
+                              tolerance=args.tolerance or PUSH_TOLERANCE)
     wall = time.perf_counter() - t0
     val = res["validation"]
     table_bytes = int(np.asarray(res["q"]).nbytes)
@@ -78,8 +83,8 @@ def main() -> None:
         lean, vel = float(ll.ravel()[k]), float(vv.ravel()[k])
     else:
         lean, vel = 0.0, 0.2
-    q, v = pr.pushed_state(w, lean, vel)
-    run = pr.simulate_walker(w, q, v, t_final=1.5)
+    q, v = pushed_state(w, lean, vel)
+    run = simulate_multilink(w, q, v, t_final=1.5)
     plot_stick_strip(run, w.contact_names).savefig(out / "four_link_push.png", dpi=110)
 
     s = res["settings"]

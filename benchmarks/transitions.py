@@ -262,7 +262,7 @@ def walker_q(counts=None):
 
 
 def multi_surface(k: int):
-    from jaxbasin.systems.multi_surface_ball.problem import (
+    from jaxbasin.systems.multi_surface_ball.connect import (
         MultiSurfaceSetup,
         connect,
         learn_subtask,

@@ -18,7 +18,8 @@ from jaxbasin.simulate.hybrid import initial_state
 from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.systems.compass_walker.problem import walker_setup
 from jaxbasin.systems.multi_surface_ball import numpy_twin as numpy_m
-from jaxbasin.systems.multi_surface_ball import problem as ms
+from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
+from jaxbasin.systems.multi_surface_ball.flight import LAWS, flight_batch, height_ratio
 
 
 @pytest.fixture(scope="module")
@@ -116,17 +117,17 @@ def _jax_draws(seed, episodes, horizon):
                                                           horizon))
 
 
-@pytest.mark.parametrize("law", ms.LAWS)
+@pytest.mark.parametrize("law", LAWS)
 def test_numpy_flight_matches_integrator_and_closed_form(law):
-    setup = ms.MultiSurfaceSetup(law=law)
+    setup = MultiSurfaceSetup(law=law)
     prob = numpy_m.switch_problem_from_setup(setup, 1, 2)
     rng = np.random.default_rng(4)
     h = rng.uniform(0.01, 10.0, 2000).astype(np.float32)
     s = rng.integers(0, 3, 2000)
     got = numpy_m.numpy_flight(prob, h, s)
-    want = np.array([ms.height_ratio(setup.restitutions[k], law) for k in s]) * h
+    want = np.array([height_ratio(setup.restitutions[k], law) for k in s]) * h
     x = jnp.stack([jnp.asarray(h), jnp.zeros_like(jnp.asarray(h))], -1)
-    jax_flight = np.asarray(ms.flight_batch(setup.ball, x, jnp.asarray(s, jnp.int32),
+    jax_flight = np.asarray(flight_batch(setup.ball, x, jnp.asarray(s, jnp.int32),
                                             setup.dt, prob.max_steps))
     # Free flight is a quadratic in t: only float32 round-off is left (measured max 7e-7
     # relative against the closed form, 6e-7 against jaxbasin's integrator).
@@ -136,15 +137,15 @@ def test_numpy_flight_matches_integrator_and_closed_form(law):
     # start for this case: tests/test_hybrid.py::test_bounce_and_apex_inside_the_first_step).
     tiny = np.geomspace(1e-6, 1e-2, 200).astype(np.float32)
     st = rng.integers(0, 3, 200)
-    want = np.array([ms.height_ratio(setup.restitutions[k], law) for k in st]) * tiny
+    want = np.array([height_ratio(setup.restitutions[k], law) for k in st]) * tiny
     np.testing.assert_allclose(numpy_m.numpy_flight(prob, tiny, st), want, rtol=2e-6)
     xt = jnp.stack([jnp.asarray(tiny), jnp.zeros_like(jnp.asarray(tiny))], -1)
-    jax_tiny = np.asarray(ms.flight_batch(setup.ball, xt, jnp.asarray(st, jnp.int32),
+    jax_tiny = np.asarray(flight_batch(setup.ball, xt, jnp.asarray(st, jnp.int32),
                                           setup.dt, prob.max_steps))
     np.testing.assert_allclose(jax_tiny, want, rtol=1e-4)
     # Too few steps: no apex (+inf) for the same starts as jaxbasin's.
     short = dataclasses.replace(prob, max_steps=30)
-    jax_short = np.asarray(ms.flight_batch(setup.ball, x, jnp.asarray(s, jnp.int32),
+    jax_short = np.asarray(flight_batch(setup.ball, x, jnp.asarray(s, jnp.int32),
                                            setup.dt, 30))
     no_apex = np.isinf(numpy_m.numpy_flight(short, h, s))
     np.testing.assert_array_equal(no_apex, np.isinf(jax_short))
@@ -177,7 +178,7 @@ def test_numpy_mtable_equals_jax_learner(transition, horizon, grid, episodes, ba
     # rule and word layout.
     # With waits a second run continues the first one's table (in a single batch the waits
     # only read rows that are written later in the same run).
-    setup = ms.MultiSurfaceSetup(transition=transition, horizon=horizon, n_cells=grid,
+    setup = MultiSurfaceSetup(transition=transition, horizon=horizon, n_cells=grid,
                                  episodes=episodes, batch=batch)
     want = got = None
     for seed in (7, 8) if horizon > 1 else (7,):
@@ -202,7 +203,7 @@ def test_numpy_mtable_equals_jax_learner(transition, horizon, grid, episodes, ba
 def test_numpy_mtable_own_randomness_learns_the_same_basin():
     # With NumPy's generator (the benchmark's path) the episodes differ, but enough of them
     # saturate the closed-form subtask M2->3: the same table as the JAX learner's.
-    setup = ms.MultiSurfaceSetup(transition="closed_form", n_cells=32, episodes=8192,
+    setup = MultiSurfaceSetup(transition="closed_form", n_cells=32, episodes=8192,
                                  batch=1024)
     want = learn_mtable(setup.task(1, 2), setup.mconfig(), 8192, seed=1).m
     got = numpy_m.numpy_mtable(setup, 1, 2, 8192, seed=3)

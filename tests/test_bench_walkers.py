@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from jaxbasin.systems.compass_contact import numpy_twin as nc
-from jaxbasin.systems.compass_contact.dynamics import (
-    CompassContact,
-    walker_settings,
+from jaxbasin.systems.compass_contact.dynamics import CompassContact
+from jaxbasin.systems.compass_contact.stepper import (
+    contact_walker_settings,
     walker_state,
     walker_step,
 )
@@ -28,7 +28,7 @@ def test_closed_form_model_equals_the_ad_model(x64, frame):
     """The twin's hand-derived M(q), h(q, v) with hip torque, W_N, W_T equal the model's
     (AD) ones."""
     walker = CompassContact(slope=0.05, leg_mass=0.1, contact_frame=frame)
-    twin = nc.NumpyCompassContact(walker, walker_settings())
+    twin = nc.NumpyCompassContact(walker, contact_walker_settings())
     q, v, torque = _random_states(walker, 64, 0)
 
     @jax.jit
@@ -62,7 +62,7 @@ def test_numpy_twin_equals_the_jax_stepper(x64, friction):
     states at the end; the runs include heel strikes, falls (hip contact), sliding feet
     (μ = 0.15) and UNSOLVED steps."""
     walker = CompassContact(friction=friction)
-    settings = walker_settings(dt=1e-2)
+    settings = contact_walker_settings(dt=1e-2)
     rng = np.random.default_rng(1)
     n = 96
     qs, vs = walker.slice_to_state(jnp.asarray(rng.uniform(0.05, 0.6, n)),

@@ -304,8 +304,8 @@ def test_connect_cache_corruption_names_the_file(tmp_path):
 
 def test_cache_key_includes_the_version(monkeypatch):
     import jaxbasin
+    from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
     from jaxbasin.systems.multi_surface_ball.connect_run import cache_dir
-    from jaxbasin.systems.multi_surface_ball.problem import MultiSurfaceSetup
 
     setup = MultiSurfaceSetup()
     now = cache_dir("c", setup)

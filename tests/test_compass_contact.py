@@ -15,23 +15,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from jaxbasin.core.numerics import loglog_slope
 from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.compass_contact.dynamics import (
-    HIP_BIT,
-    STANCE_BIT,
-    SWING_BIT,
-    CompassContact,
+from jaxbasin.systems.compass_contact.dynamics import HIP_BIT, STANCE_BIT, SWING_BIT, CompassContact
+from jaxbasin.systems.compass_contact.gait import contact_step_map, run_until_event
+from jaxbasin.systems.compass_contact.problem import contact_walker_setup
+from jaxbasin.systems.compass_contact.simulate import simulate_contact_walker
+from jaxbasin.systems.compass_contact.stepper import (
     WalkerState,
-    walker_settings,
+    contact_walker_settings,
     walker_step,
-)
-from jaxbasin.systems.compass_contact.problem import (
-    contact_step_map,
-    contact_walker_setup,
-    loglog_slope,
-    run_until_event,
-    simulate_walker,
 )
 from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.tasks.contract import check_task
@@ -46,7 +40,7 @@ def _run(q, v, walker=None, dt=1e-3, **kw):
     armed = kw.pop("armed", None)
     if armed is not None:
         armed = pad(np.broadcast_to(np.asarray(armed, bool), (n,)).copy())
-    out = run_until_event(pad(q), pad(v), walker, walker_settings(dt=dt), armed=armed, **kw)
+    out = run_until_event(pad(q), pad(v), walker, contact_walker_settings(dt=dt), armed=armed, **kw)
     return {k: a[:n] for k, a in out.items()}
 
 
@@ -151,7 +145,7 @@ def test_standing_on_flat_ground_stays_put():
     # (~1e-7 of the 1e-5 tolerance at the first, cold step, far less warm-started): the
     # walker may creep by at most t * tolerance; it moves by ~1e-10
     moved = np.max(np.abs(r["q"][0] - q0[0]))
-    assert moved <= 2.0 * walker_settings().tolerance
+    assert moved <= 2.0 * contact_walker_settings().tolerance
     assert moved < 1e-9
     np.testing.assert_allclose(r["v"][0], 0.0, atol=1e-12)
     heights = np.asarray(w.contact_heights(jnp.asarray(q0[0])))
@@ -263,7 +257,7 @@ def test_step_map_converges_to_the_ode_walkers_at_first_order():
     errors = []
     dts = (4e-3, 2e-3, 1e-3)
     for dt in dts:
-        m = contact_step_map(theta, dtheta, settings=walker_settings(dt=dt))
+        m = contact_step_map(theta, dtheta, settings=contact_walker_settings(dt=dt))
         np.testing.assert_array_equal(m["status"] == GOAL, strikes)
         z = np.stack([m["theta"], m["dtheta"]], axis=1)[strikes]
         errors.append(np.mean(np.abs(z - ref_z).sum(axis=1)))
@@ -278,7 +272,7 @@ def test_walking_reports_contacts_every_step():
     """Walking on along the passive gait: the stance contact (bit 0) is closed at every
     step (the base sits at the stance foot, so it never flickers), the swing contact only
     at the strikes (where the legs are relabelled), the hip never."""
-    run = simulate_walker(0.2003, -0.1998, t_final=8.0, settings=walker_settings(dt=2e-3),
+    run = simulate_contact_walker(0.2003, -0.1998, t_final=8.0, settings=contact_walker_settings(dt=2e-3),
                           dtype="float64")
     modes = run["modes"][1:]
     assert np.all(modes & STANCE_BIT)
@@ -298,7 +292,7 @@ def test_vmap_over_thousands_equals_the_per_instance_loop():
     position, itself below float32's error against float64, 3e-5.)"""
     with jax.enable_x64(True):
         w = CompassContact()
-        settings = walker_settings(dt=5e-3)
+        settings = contact_walker_settings(dt=5e-3)
         n = 2048
         rng = np.random.default_rng(3)
         theta = rng.uniform(0.05, 0.5, n)

@@ -13,11 +13,31 @@ import pytest
 from jaxbasin.basins import mbasin
 from jaxbasin.cli.connect import add_connect_parser
 from jaxbasin.learn import bitset
-from jaxbasin.systems.multi_surface_ball import problem as ms
+from jaxbasin.systems.multi_surface_ball.connect import (
+    MultiSurfaceSetup,
+    connect,
+    learn_subtask,
+    mtable_bytes,
+    parse_sequence,
+    round_height_ratios,
+)
+from jaxbasin.systems.multi_surface_ball.exact import (
+    analytic_switch_intervals,
+    bouncing_ball_basins,
+)
+from jaxbasin.systems.multi_surface_ball.figures import switch_basins_xdx
+from jaxbasin.systems.multi_surface_ball.flight import (
+    LAWS,
+    apex_flight_batch,
+    effective_ball,
+    flight_batch,
+    height_ratio,
+    max_flight_steps,
+)
 
 EPS = (0.8, 1.0, 1.25)
 CELL = 10.0 / 256  # height cell of the default grid
-CYCLE = ms.parse_sequence([2, 3, 1, 2], cyclic=True)  # [(1, 2), (2, 0), (0, 1)]
+CYCLE = parse_sequence([2, 3, 1, 2], cyclic=True)  # [(1, 2), (2, 0), (0, 1)]
 
 
 @pytest.fixture(scope="module")
@@ -27,59 +47,59 @@ def learned():
     compilation time down (both flights agree to 1e-6, test below)."""
     out = {}
     for law, transition in (("velocity", "integrator"), ("height", "closed_form")):
-        setup = ms.MultiSurfaceSetup(law=law, transition=transition)
-        tables = {p: ms.learn_subtask(setup, *p).m for p in CYCLE + [(1, 0)]}
+        setup = MultiSurfaceSetup(law=law, transition=transition)
+        tables = {p: learn_subtask(setup, *p).m for p in CYCLE + [(1, 0)]}
         out[law] = (setup, tables)
     return out
 
 
-@pytest.mark.parametrize("law", ms.LAWS)
+@pytest.mark.parametrize("law", LAWS)
 def test_integrator_flight_matches_closed_form(law):
-    ball = ms.effective_ball(EPS, (3.0, 6.0), law)
+    ball = effective_ball(EPS, (3.0, 6.0), law)
     rng = np.random.default_rng(0)
     h = rng.uniform(0.05, 10.0, 300).astype(np.float32)
     s = rng.integers(0, 3, 300)
-    steps = ms.max_flight_steps(ball, 10.0, 0.05)
+    steps = max_flight_steps(ball, 10.0, 0.05)
     x = jnp.stack([jnp.asarray(h), jnp.zeros(300, jnp.float32)], -1)
-    got = np.asarray(ms.flight_batch(ball, x, jnp.asarray(s, jnp.int32), 0.05, steps))
+    got = np.asarray(flight_batch(ball, x, jnp.asarray(s, jnp.int32), 0.05, steps))
     # Closed forms: the ball's own next_apex_height, and ε² h / ε h from the law directly.
     own = np.asarray(jax.vmap(ball.next_apex_height)(jnp.asarray(h), jnp.asarray(s)))
-    want = np.array([ms.height_ratio(EPS[k], law) for k in s]) * h
+    want = np.array([height_ratio(EPS[k], law) for k in s]) * h
     # Free flight is a quadratic in t, reproduced exactly by RK4 and the cubic event model:
     # only float32 round-off is left (measured max 6e-7 relative).
     np.testing.assert_allclose(got, want, rtol=1e-5)
     np.testing.assert_allclose(own, want, rtol=1e-6)
 
 
-@pytest.mark.parametrize("law", ms.LAWS)
+@pytest.mark.parametrize("law", LAWS)
 def test_apex_flight_is_the_integrator_flight(law):
     # apex_flight (the engine's flight: plain RK4 steps under a superset test of the event
     # detection, the integrator's own segments only where an event may lie) against
     # integrate_until_stop: the same apexes to float32 rounding (measured: 95 % bit for bit,
     # at most 8 ulp, 5.6e-7 relative) and the same flights without an apex, from rest and
     # moving starts, starts so low that bounce and apex share a step, and too few steps.
-    ball = ms.effective_ball(EPS, (3.0, 6.0), law)
+    ball = effective_ball(EPS, (3.0, 6.0), law)
     rng = np.random.default_rng(1)
     n = 3000
     h = np.concatenate([rng.uniform(0.0, 10.0, n), np.geomspace(1e-7, 1e-1, 200)])
     dx = np.concatenate([np.zeros(n // 2), rng.uniform(-15, 15, n - n // 2), np.zeros(200)])
     x = jnp.asarray(np.stack([h, dx], -1), jnp.float32)
     s = jnp.asarray(rng.integers(0, 3, h.shape[0]), jnp.int32)
-    for steps in (ms.max_flight_steps(ball, 10.0, 0.05, 15.0), 30, 2):
-        want = np.asarray(ms.flight_batch(ball, x, s, 0.05, steps))
-        got = np.asarray(ms.apex_flight_batch(ball, x, s, 0.05, steps))
+    for steps in (max_flight_steps(ball, 10.0, 0.05, 15.0), 30, 2):
+        want = np.asarray(flight_batch(ball, x, s, 0.05, steps))
+        got = np.asarray(apex_flight_batch(ball, x, s, 0.05, steps))
         np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=0)
         assert 0.9 < np.mean(got == want)
     assert np.isinf(want).mean() > 0.5  # 2 steps: mostly no apex
-    task = ms.MultiSurfaceSetup(law=law).task(1, 2)
+    task = MultiSurfaceSetup(law=law).task(1, 2)
     from jaxbasin.tasks import check_task
     check_task(task, m_engine=True)
 
 
 def test_analytic_heights_by_hand():
-    v = ms.analytic_switch_intervals(EPS, (3, 6), CYCLE, True, "velocity", 10.0)
-    h = ms.analytic_switch_intervals(EPS, (3, 6), CYCLE, True, "height", 10.0)
+    v = analytic_switch_intervals(EPS, (3, 6), CYCLE, True, "velocity", 10.0)
+    h = analytic_switch_intervals(EPS, (3, 6), CYCLE, True, "height", 10.0)
     assert v["possible"] and h["possible"]
     # Disconnected: the levels (L1, L2, L1); connected: 6/1.25² = 3.84, 6, 0.64·6 = 3.84 for
     # velocity restitution, the thesis's 6/1.25 = 4.8, 6, 0.8·6 = 4.8 for the height law.
@@ -90,11 +110,11 @@ def test_analytic_heights_by_hand():
     np.testing.assert_allclose(v["reduced"][0][1], 6.4, rtol=1e-9)
 
 
-@pytest.mark.parametrize("law", ms.LAWS)
+@pytest.mark.parametrize("law", LAWS)
 def test_learned_cycle_heights_match_analytic(learned, law):
     setup, tables = learned[law]
-    res = ms.connect(setup, CYCLE, tables, cyclic=True)
-    oracle = ms.analytic_switch_intervals(EPS, (3, 6), CYCLE, True, law, 10.0)
+    res = connect(setup, CYCLE, tables, cyclic=True)
+    oracle = analytic_switch_intervals(EPS, (3, 6), CYCLE, True, law, 10.0)
     assert res["possible"] is True and oracle["possible"]
     edges = setup.edges
     for k, row in enumerate(res["subtasks"]):
@@ -121,13 +141,13 @@ def test_lossy_cycle_is_impossible_though_each_connection_is_possible(learned):
     # 2 -> 1 -> 2: height ratio 0.64 per cycle, so each pass raises the lowest workable
     # height by 1/0.64 until it leaves the window.
     setup, tables = learned["velocity"]
-    pairs = ms.parse_sequence([2, 1, 2], cyclic=True)
-    once = ms.connect(setup, pairs, tables, cyclic=False)
+    pairs = parse_sequence([2, 1, 2], cyclic=True)
+    once = connect(setup, pairs, tables, cyclic=False)
     assert once["possible"] is True
     for p in (pairs, pairs[::-1]):
-        assert ms.connect(setup, list(p), tables, cyclic=False)["possible"] is True
-    res = ms.connect(setup, pairs, tables, cyclic=True)
-    oracle = ms.analytic_switch_intervals(EPS, (3, 6), pairs, True, "velocity", 10.0)
+        assert connect(setup, list(p), tables, cyclic=False)["possible"] is True
+    res = connect(setup, pairs, tables, cyclic=True)
+    oracle = analytic_switch_intervals(EPS, (3, 6), pairs, True, "velocity", 10.0)
     assert res["possible"] is False and oracle["possible"] is False
     # Decided on the whole height axis, not only in the window: R = 0.64 < 1.
     assert res["verdict"] == "impossible" and "height-losing" in res["reason"]
@@ -152,8 +172,8 @@ def test_waiting_on_the_bouncy_surface_gains_height(learned):
     assert abs(entry_basin_min(setup, tables[(2, 0)], 2) - 3.84) <= CELL
     # 16 rounds of 4096: a two-apex route needs M of its second state learned in an earlier
     # round, and a given route is drawn with probability 1/6 per episode from a cell.
-    wait = ms.MultiSurfaceSetup(horizon=2, transition="closed_form", episodes=65536)
-    m = ms.learn_subtask(wait, 2, 0).m
+    wait = MultiSurfaceSetup(horizon=2, transition="closed_form", episodes=65536)
+    m = learn_subtask(wait, 2, 0).m
     assert abs(entry_basin_min(wait, m, 2) - 1.92) <= CELL
     # Without the intermediate surface (only the direct double shift), 2.4576: the states
     # that went via surface 2 are those whose M entry holds only the (1 -> ...) route; check
@@ -171,22 +191,22 @@ def test_waiting_on_the_bouncy_surface_gains_height(learned):
 
 def test_sequence_and_setup_validation():
     with pytest.raises(ValueError, match="1..3"):
-        ms.parse_sequence([2, 4], False)
+        parse_sequence([2, 4], False)
     with pytest.raises(ValueError, match="at least two"):
-        ms.parse_sequence([2], False)
+        parse_sequence([2], False)
     with pytest.raises(ValueError, match="end on the surface"):
-        ms.parse_sequence([2, 3, 1], True)
+        parse_sequence([2, 3, 1], True)
     with pytest.raises(ValueError, match="restitution"):
-        ms.MultiSurfaceSetup(restitutions=(0.8, -1.0, 1.25))
+        MultiSurfaceSetup(restitutions=(0.8, -1.0, 1.25))
     with pytest.raises(ValueError, match="L1 <= L2"):
-        ms.MultiSurfaceSetup(levels=(6.0, 3.0))
+        MultiSurfaceSetup(levels=(6.0, 3.0))
     with pytest.raises(ValueError, match="restitution_law"):
-        ms.MultiSurfaceSetup(law="energy")
-    assert ms.mtable_bytes(256) == 3 * 256 * 5 * 8 * 4
+        MultiSurfaceSetup(law="energy")
+    assert mtable_bytes(256) == 3 * 256 * 5 * 8 * 4
 
 
 def test_bouncing_ball_basins_match_energy_threshold():
-    data = ms.bouncing_ball_basins(n=(40, 50))
+    data = bouncing_ball_basins(n=(40, 50))
     x, dx = np.meshgrid(data["x"], data["dx"], indexing="ij")
     energy = x + dx ** 2 / (2 * 9.81)
     for basin, e_star in zip(data["basin"], data["energy_threshold"], strict=True):
@@ -203,8 +223,8 @@ def test_bouncing_ball_basins_match_energy_threshold():
 
 def test_switch_basins_xdx_and_plots(learned, tmp_path):
     setup, tables = learned["velocity"]
-    res = ms.connect(setup, CYCLE, tables, cyclic=True)
-    data = ms.switch_basins_xdx(setup, res, n=(40, 50))
+    res = connect(setup, CYCLE, tables, cyclic=True)
+    data = switch_basins_xdx(setup, res, n=(40, 50))
     x, dx = np.meshgrid(data["x"], data["dx"], indexing="ij")
     energy = x + dx ** 2 / (2 * 9.81)
     for row in data["subtasks"]:
@@ -220,7 +240,7 @@ def test_switch_basins_xdx_and_plots(learned, tmp_path):
     from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball, plot_switch_basins
 
     plot_switch_basins(data).savefig(tmp_path / "switch.png")
-    plot_bouncing_ball(ms.bouncing_ball_basins(n=(10, 10))).savefig(tmp_path / "ball.png")
+    plot_bouncing_ball(bouncing_ball_basins(n=(10, 10))).savefig(tmp_path / "ball.png")
     assert (tmp_path / "switch.png").stat().st_size > 1000
 
 
@@ -240,7 +260,7 @@ def test_cli_connect_json_and_cache(learned, tmp_path, capsys):
     assert out["verdict"] == "possible" and out["method"] == "alg-6.2"
     assert out["reason"] is None and out["settings"]["h_max"] == 10.0
     setup, tables = learned["velocity"]
-    want = ms.connect(setup, CYCLE, tables, cyclic=True)["subtasks"]  # same seeds, same tables
+    want = connect(setup, CYCLE, tables, cyclic=True)["subtasks"]  # same seeds, same tables
     assert [(r["from"], r["to"]) for r in out["subtasks"]] == [(2, 3), (3, 1), (1, 2)]
     for got, ref in zip(out["subtasks"], want, strict=True):
         for key in ("min_switch_height", "basin_cells", "reduced_basin_cells"):
@@ -284,7 +304,7 @@ def exact_tables(setup, pairs):
     out = {}
     for a, b in dict.fromkeys(pairs):
         task = setup.task(a, b)
-        r = ms.height_ratio(setup.restitutions[a], setup.law)
+        r = height_ratio(setup.restitutions[a], setup.law)
         lo = np.maximum(r * edges[:-1], lv[abs(b - a)])
         hi = np.minimum(r * edges[1:], setup.h_max)
         hit = (edges[None, :-1] < hi[:, None]) & (edges[None, 1:] > lo[:, None])  # (c, g)
@@ -329,7 +349,7 @@ def test_exact_tables_hold_the_learned_ones(learned):
         want = np.asarray(bitset.unpack(exact[(a, b)], n))
         assert not (got & ~want).any(), (a, b)
         assert (want & ~got).sum() < 0.1 * want.sum(), (a, b)
-        r = ms.height_ratio(setup.restitutions[a], setup.law)
+        r = height_ratio(setup.restitutions[a], setup.law)
         lo_l = (0.0, *setup.levels)[abs(b - a)]
         for cell, _, g in np.argwhere(want & ~got):
             c = cell - a * n
@@ -345,26 +365,26 @@ ISSUE_SEQ = dict(restitutions=(0.7, 1.0, 1.2), levels=(4.0, 8.0))  # 1 -> 3 need
 def test_issue_cases_through_the_api():
     # A cycle gaining height: the window holds one round (start 3.84 .. 6.4 on surface 2)
     # but no fixed point; the truth (no window) is "possible".
-    setup = ms.MultiSurfaceSetup(**ISSUE_CYCLE)
-    assert ms.round_height_ratios(setup, CYCLE)[0] == pytest.approx(0.81 * 1.5625)
-    res = ms.connect(setup, CYCLE, exact_tables(setup, CYCLE), cyclic=True)
+    setup = MultiSurfaceSetup(**ISSUE_CYCLE)
+    assert round_height_ratios(setup, CYCLE)[0] == pytest.approx(0.81 * 1.5625)
+    res = connect(setup, CYCLE, exact_tables(setup, CYCLE), cyclic=True)
     assert forward_possible([0.81, 1.0, 1.5625], (3, 6), CYCLE, True)[0]
-    assert ms.analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
+    assert analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
                                         10.0)["possible"] is False  # the window alone
     assert res["verdict"] == "possible" and res["possible"] is True
     assert res["method"] == "one-round" and "height-gaining" in res["reason"]
-    unbounded = ms.analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
+    unbounded = analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
                                              math.inf)
     for row, (lo, _) in zip(res["subtasks"], unbounded["reduced"], strict=True):
         assert lo - CELL <= row["min_switch_height"] <= lo + CELL, (row, lo)
     # 1 -> 3: shift 2 from surface 1 needs 0.49 h >= 8, h >= 16.33, above the window 10.
-    pairs = ms.parse_sequence([1, 3], False)
-    low = ms.MultiSurfaceSetup(**ISSUE_SEQ)
-    res = ms.connect(low, pairs, exact_tables(low, pairs), cyclic=False)
+    pairs = parse_sequence([1, 3], False)
+    low = MultiSurfaceSetup(**ISSUE_SEQ)
+    res = connect(low, pairs, exact_tables(low, pairs), cyclic=False)
     assert res["verdict"] == "undecided" and res["possible"] is None
     assert "--h-max" in res["reason"] and "above h_max = 10" in res["reason"]
-    high = ms.MultiSurfaceSetup(**ISSUE_SEQ, h_max=20.0)
-    res = ms.connect(high, pairs, exact_tables(high, pairs), cyclic=False)
+    high = MultiSurfaceSetup(**ISSUE_SEQ, h_max=20.0)
+    res = connect(high, pairs, exact_tables(high, pairs), cyclic=False)
     ok, start = forward_possible([0.49, 1.0, 1.44], (4, 8), pairs, False)
     step = (1e12 / 1e-3) ** (1 / 20000)  # the brute force's start grid
     assert ok and 8 / 0.49 <= start <= 8 / 0.49 * step
@@ -398,7 +418,7 @@ def _sample_case(rng):
         eps = tuple(float(e) for e in rng.uniform(0.6, 1.35, 3))
         l1 = float(rng.uniform(2.0, 4.0))
         l2 = float(rng.uniform(l1, 8.0))
-        law = str(rng.choice(ms.LAWS))
+        law = str(rng.choice(LAWS))
         cyclic = bool(rng.random() < 0.6)
         n = int(rng.integers(2, 5))
         seq = [int(rng.integers(1, 4))]
@@ -409,8 +429,8 @@ def _sample_case(rng):
                 continue
             seq.append(seq[0])
         h_max = float(l2 * rng.uniform(1.1, 3.0))
-        pairs = ms.parse_sequence(seq, cyclic)
-        r = [ms.height_ratio(e, law) for e in eps]
+        pairs = parse_sequence(seq, cyclic)
+        r = [height_ratio(e, law) for e in eps]
         big = math.prod(r[a] for a, _ in pairs)
         if cyclic and 0.8 <= big < 1.0:
             continue
@@ -426,8 +446,8 @@ def test_random_verdicts_against_brute_force_and_the_analytic_oracle():
     seen = {"possible": 0, "impossible": 0, "undecided": 0}
     for _ in range(80):
         eps, lv, law, pairs, cyclic, h_max, r = _sample_case(rng)
-        setup = ms.MultiSurfaceSetup(restitutions=eps, levels=lv, law=law, h_max=h_max)
-        res = ms.connect(setup, pairs, exact_tables(setup, pairs), cyclic=cyclic)
+        setup = MultiSurfaceSetup(restitutions=eps, levels=lv, law=law, h_max=h_max)
+        res = connect(setup, pairs, exact_tables(setup, pairs), cyclic=cyclic)
         truth, _ = forward_possible(r, lv, pairs, cyclic)
         case = (eps, lv, law, pairs, cyclic, h_max, res["verdict"], res["reason"])
         seen[res["verdict"]] += 1
@@ -441,11 +461,11 @@ def test_random_verdicts_against_brute_force_and_the_analytic_oracle():
         # round (a cycle with R >= 1) or on the sequence.
         strict = tuple(1.03 * v for v in lv)
         chain = pairs + pairs[:1] if cyclic else pairs
-        inside = ms.analytic_switch_intervals(eps, strict, chain, False, law, 0.97 * h_max)
+        inside = analytic_switch_intervals(eps, strict, chain, False, law, 0.97 * h_max)
         if truth and inside["possible"]:
             assert res["verdict"] == "possible", case
         if res["verdict"] == "possible":
-            lows = ms.analytic_switch_intervals(eps, lv, pairs, cyclic, law, math.inf)
+            lows = analytic_switch_intervals(eps, lv, pairs, cyclic, law, math.inf)
             for k, (row, (lo, _)) in enumerate(zip(res["subtasks"], lows["reduced"],
                                                    strict=True)):
                 h = row["min_switch_height"]
@@ -468,7 +488,7 @@ def test_issue_cases_through_the_cli(tmp_path, capsys):
                         "--restitution", "0.9,1,1.25", "--transition", "closed-form")
     assert out["verdict"] == "possible" and out["possible"] is True
     assert out["method"] == "one-round" and "height-gaining" in out["reason"]
-    unbounded = ms.analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
+    unbounded = analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
                                              math.inf)
     for row, (lo, _) in zip(out["subtasks"], unbounded["reduced"], strict=True):
         assert lo - CELL <= row["min_switch_height"] <= lo + CELL, (row, lo)
@@ -496,14 +516,14 @@ def test_cli_h_max_is_validated(value, tmp_path):
 def test_issue_cases_with_the_integrator(case):
     """The same verdicts with the hybrid integrator's flights (the CLI default)."""
     if case == "cycle":
-        setup = ms.MultiSurfaceSetup(**ISSUE_CYCLE)
+        setup = MultiSurfaceSetup(**ISSUE_CYCLE)
         pairs, cyclic, method = CYCLE, True, "one-round"
     else:
-        setup = ms.MultiSurfaceSetup(**ISSUE_SEQ, h_max=20.0)
-        pairs, cyclic, method = ms.parse_sequence([1, 3], False), False, "alg-6.1"
-    tables = {p: ms.learn_subtask(setup, *p).m for p in dict.fromkeys(pairs)}
-    res = ms.connect(setup, pairs, tables, cyclic=cyclic)
+        setup = MultiSurfaceSetup(**ISSUE_SEQ, h_max=20.0)
+        pairs, cyclic, method = parse_sequence([1, 3], False), False, "alg-6.1"
+    tables = {p: learn_subtask(setup, *p).m for p in dict.fromkeys(pairs)}
+    res = connect(setup, pairs, tables, cyclic=cyclic)
     assert res["verdict"] == "possible" and res["method"] == method
-    exact = ms.connect(setup, pairs, exact_tables(setup, pairs), cyclic=cyclic)
+    exact = connect(setup, pairs, exact_tables(setup, pairs), cyclic=cyclic)
     for got, want in zip(res["subtasks"], exact["subtasks"], strict=True):
         assert abs(got["min_switch_height"] - want["min_switch_height"]) <= setup.h_max / 256

@@ -24,8 +24,8 @@ import numpy as np
 from jaxbasin.core.system import RUNNING
 from jaxbasin.mechanics import lagrangian
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.multilink import problem as pr
 from jaxbasin.systems.multilink.dynamics import FourLinkWalker, SevenLinkWalker
+from jaxbasin.systems.multilink.push_recovery import multilink_settings
 
 N_STEPS = 300  # every simulate below: one static length, so the programs are shared
 SUPPORT = FourLinkWalker(hold_stiffness=0.0, hold_damping=0.0, fall_contacts=False)
@@ -146,7 +146,7 @@ def _support_run(q, v, kp, kd, dt):
     so all calls of one dtype run one compiled program. Returns the trajectory."""
     dtype = jnp.asarray(q).dtype
     w = _with_gains(SUPPORT, jnp.asarray(kp, dtype), jnp.asarray(kd, dtype))
-    return ts.simulate(w, pr.walker_settings(w, float(dt)), ts.initial_state(w, q, v),
+    return ts.simulate(w, multilink_settings(w, float(dt)), ts.initial_state(w, q, v),
                        N_STEPS)[1]
 
 
@@ -235,7 +235,7 @@ def test_lying_flat_converges_with_six_closed_contacts():
     w = FourLinkWalker(hold_stiffness=0.0, hold_damping=0.0)
     q = jnp.asarray([w.segments()["torso"].com, 0.0, -0.5 * np.pi, 0.0, 0.0, 0.0, 0.0],
                     jnp.float32)  # hip at x = 0, body along y = 0
-    _, tr = ts.simulate(w, pr.walker_settings(w), ts.initial_state(w, q, jnp.zeros_like(q)),
+    _, tr = ts.simulate(w, multilink_settings(w), ts.initial_state(w, q, jnp.zeros_like(q)),
                         N_STEPS)
     tr = jax.tree.map(np.asarray, tr)
     assert np.all(tr.closed == 0b111111)
@@ -245,11 +245,11 @@ def test_lying_flat_converges_with_six_closed_contacts():
 
 
 def test_seven_link_stands_on_four_sole_contacts():
-    """Heel and toe of both feet closed, 300 sweeps (``walker_settings``): converged every
+    """Heel and toe of both feet closed, 300 sweeps (``multilink_settings``): converged every
     step, no drift after settling, inside the friction cone."""
     w = SevenLinkWalker(fall_contacts=False)
     q = w.stance_q(jnp.float32)
-    _, tr = ts.simulate(w, pr.walker_settings(w), ts.initial_state(w, q, jnp.zeros_like(q)),
+    _, tr = ts.simulate(w, multilink_settings(w), ts.initial_state(w, q, jnp.zeros_like(q)),
                         N_STEPS)
     tr = jax.tree.map(np.asarray, tr)
     assert np.all(tr.status == RUNNING) and tr.residual.max() <= 1e-5

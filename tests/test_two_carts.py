@@ -13,13 +13,14 @@ import scipy.linalg
 
 from jaxbasin.cli.simulate import add_simulate_parser, check_two_carts_args
 from jaxbasin.systems.two_carts import plots
-from jaxbasin.systems.two_carts import problem as tc
 from jaxbasin.systems.two_carts.dynamics import TwoCarts
+from jaxbasin.systems.two_carts.exact import errors_against_exact, exact_solution, with_exact
+from jaxbasin.systems.two_carts.simulate import convergence_study, simulate_two_carts
 
 
 @pytest.fixture(scope="module")
 def exact60():
-    return tc.exact_solution(t_final=60.0)
+    return exact_solution(t_final=60.0)
 
 
 def test_equations_by_ad_are_eq_2_38(x64):
@@ -63,7 +64,7 @@ def test_exact_solution_is_consistent(exact60):
 def test_accumulation_ends_in_rest_and_release():
     """Cart 2 on the wall side presses cart 1 against the wall: the bounces accumulate, cart
     1 rests with λ = -k2 x2 >= 0 and leaves when x2 crosses 0 upwards."""
-    ex = tc.exact_solution(q0=(0.001, -0.3), t_final=3.0)
+    ex = exact_solution(q0=(0.001, -0.3), t_final=3.0)
     rests = [i for i, s in enumerate(ex.segments) if s[1] == "rest"]
     assert rests, "no resting phase"
     i = rests[0]
@@ -78,8 +79,8 @@ def test_accumulation_ends_in_rest_and_release():
     q, v = ex.state_at([t_release])
     assert abs(q[0, 1]) < 1e-12 and v[0, 1] > 0
     # the time-stepper sees the same: contact closed through the rest, impulses ~ λ dt
-    run = tc.simulate_two_carts(1e-3, 3.0, q0=(0.001, -0.3), dtype="float64")
-    err = tc.errors_against_exact(run, ex)
+    run = simulate_two_carts(1e-3, 3.0, q0=(0.001, -0.3), dtype="float64")
+    err = errors_against_exact(run, ex)
     assert err["q_max"] < 2e-3 and err["impulse_l1"] < 2e-3
     inside = (run["t"] > t_rest + 0.05) & (run["t"] < t_release - 0.05)
     assert np.all(run["closed"][inside] == 1)
@@ -92,10 +93,10 @@ def test_thesis_run_against_exact(exact60, dtype):
     """dt = 1 ms over the thesis's 60 s. Bound: an impact resolved one step late shifts the
     position by |Δv1| dt <= 0.45 mm (|Δv1| <= 0.45 m/s here); 2 dt = 2 mm allows a few such
     shifts to add up (measured 0.64 mm in float64, 0.61 mm in float32)."""
-    run = tc.simulate_two_carts(1e-3, 60.0, dtype=dtype)
+    run = simulate_two_carts(1e-3, 60.0, dtype=dtype)
     assert run["q"].shape == (60001, 2) and run["impulse"].shape == (60001,)
     assert run["q"].dtype == np.dtype(dtype)
-    err = tc.errors_against_exact(run, exact60)
+    err = errors_against_exact(run, exact60)
     assert err["q_max"] < 2e-3
     assert err["penetration"] <= 0.5 * 1e-3 * 0.3  # ½ dt |v1-|, |v1-| <= 0.3 m/s
     assert abs(run["impulse"].sum() - exact60.cumulative_impulse([60.0])[0]) < 1e-2
@@ -106,7 +107,7 @@ def test_first_order_convergence():
     """The log-log slope of the mean position error over dt = 4..0.5 ms, first 15 s (five
     bounces; later the exact solution grazes the wall, e.g. 92 µm at t = 50.5 s, and a
     time-stepped run whose error exceeds the clearance touches it: see docs)."""
-    study = tc.convergence_study((4e-3, 2e-3, 1e-3, 5e-4), 15.0)
+    study = convergence_study((4e-3, 2e-3, 1e-3, 5e-4), 15.0)
     assert 0.8 < study["slope_q_mean"] < 1.5, study
     assert 0.8 < study["slope_q_max"] < 1.5, study
     assert np.all(np.diff(study["q_max"]) < 0)
@@ -116,11 +117,11 @@ def test_first_order_convergence():
 
 def test_simulate_two_carts_validates():
     with pytest.raises(ValueError, match="dt"):
-        tc.simulate_two_carts(0.0, 1.0)
+        simulate_two_carts(0.0, 1.0)
     with pytest.raises(ValueError, match="t_final"):
-        tc.simulate_two_carts(1e-3, -1.0)
+        simulate_two_carts(1e-3, -1.0)
     with pytest.raises(ValueError, match="dtype"):
-        tc.simulate_two_carts(1e-3, 1.0, dtype="float16")
+        simulate_two_carts(1e-3, 1.0, dtype="float16")
     with pytest.raises(ValueError, match="e_n"):
         TwoCarts(e_n=1.5)
 
@@ -158,14 +159,14 @@ def test_cli_rejects_bad_options(argv, match):
 
 
 def test_plots_take_data(exact60):
-    run = tc.with_exact(tc.simulate_two_carts(1e-3, 5.0), exact60)
+    run = with_exact(simulate_two_carts(1e-3, 5.0), exact60)
     assert len(plots.plot_time_histories(run).axes) == 4
     assert len(plots.plot_phase_planes(run).axes) == 2
     assert len(plots.plot_impulses(run).axes) == 1
 
 
 def test_x64_state_is_restored():
-    tc.simulate_two_carts(1e-3, 0.01, dtype="float64")
+    simulate_two_carts(1e-3, 0.01, dtype="float64")
     assert jnp.zeros(1).dtype == jnp.float32 and not jax.config.jax_enable_x64
 
 

@@ -49,7 +49,7 @@ def walker_loop(steps: int = 16):
 def mtable_loop(steps: int = 4):
     from jaxbasin.learn import mtable as mt
     from jaxbasin.learn.rng import run_keys
-    from jaxbasin.systems.multi_surface_ball.problem import MultiSurfaceSetup
+    from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
 
     setup = MultiSurfaceSetup()
     task, cfg = setup.task(1, 2), setup.mconfig()

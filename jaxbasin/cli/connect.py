@@ -61,7 +61,7 @@ def _sequence(text: str) -> list[int]:
 
 def add_connect_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``connect`` sub-command on an ``add_subparsers()`` object."""
-    from jaxbasin.systems.multi_surface_ball.problem import LAWS
+    from jaxbasin.systems.multi_surface_ball.flight import LAWS
 
     p = subparsers.add_parser(
         "connect", help="check a (cyclic) sequence of multi-surface-ball subtasks with "
@@ -102,7 +102,7 @@ def add_connect_parser(subparsers) -> argparse.ArgumentParser:
 
 def setup_from_args(args):
     """The ``MultiSurfaceSetup`` for parsed arguments (ValueError on bad values)."""
-    from jaxbasin.systems.multi_surface_ball.problem import MultiSurfaceSetup
+    from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
 
     levels = _floats(args.levels, "levels", 2)
     h_max = getattr(args, "h_max", H_MAX_DEFAULT)
@@ -128,7 +128,7 @@ def check_connect_args(args) -> None:
     coarse ones (ValueError naming the option)."""
     from jaxbasin.learn import bitset
     from jaxbasin.problems.checks import INT32_MAX, check_bytes, warn
-    from jaxbasin.systems.multi_surface_ball.problem import mtable_bytes
+    from jaxbasin.systems.multi_surface_ball.connect import mtable_bytes
 
     if args.grid < 2:
         raise ValueError(f"--grid {args.grid}: one apex-height cell cannot tell heights apart;"

@@ -15,7 +15,7 @@ one object: ``system``, ``slope``, ``dt``, ``theta``, ``dtheta``, ``period``,
   step ``h`` (default 0.01 τ); the eigenvalues are those of the exact Jacobian of that map
   (``jax.jacfwd``).
 - ``compass-contact``: the three-contact walker on Moreau time-stepping
-  (``jaxbasin.systems.compass_contact.problem.find_contact_gait``: averaged fixed-point
+  (``jaxbasin.systems.compass_contact.gait.find_contact_gait``: averaged fixed-point
   iteration, float64); ``--dt`` is the time step (default 1e-3 τ). Its map jumps by O(dt)
   where a strike moves to the next step, so the iteration settles to about that, and the
   eigenvalues are **finite-difference estimates** (``contact_gait_eigenvalues``: central
@@ -106,17 +106,23 @@ def compass_walker_gait(slope, dt, tol, max_iter, guess) -> dict:
 
 
 def compass_contact_gait(slope, dt, tol, max_iter, guess) -> dict:
-    from jaxbasin.systems.compass_contact import problem as cc
-    from jaxbasin.systems.compass_contact.dynamics import CompassContact, walker_settings
+    from jaxbasin.systems.compass_contact.dynamics import CompassContact
+    from jaxbasin.systems.compass_contact.gait import (
+        FD_FLAT_STEP,
+        FD_STEEP_STEP,
+        contact_gait_eigenvalues,
+        find_contact_gait,
+    )
+    from jaxbasin.systems.compass_contact.stepper import contact_walker_settings
 
-    walker, settings = CompassContact(slope=slope), walker_settings(dt=dt)
-    g = cc.find_contact_gait(walker, settings, guess=guess, tol=tol, max_iter=max_iter)
-    ev = cc.contact_gait_eigenvalues(g["theta"], g["dtheta"], walker, settings)
+    walker, settings = CompassContact(slope=slope), contact_walker_settings(dt=dt)
+    g = find_contact_gait(walker, settings, guess=guess, tol=tol, max_iter=max_iter)
+    ev = contact_gait_eigenvalues(g["theta"], g["dtheta"], walker, settings)
     return {"theta": g["theta"], "dtheta": g["dtheta"], "period": g["period"],
             "eigenvalues": ev, "iterations": g["iterations"], "change": g["change"],
             "eigenvalues_method": (
                 f"finite-difference estimate: central differences of the step map, steps "
-                f"{cc.FD_STEEP_STEP:g} and {cc.FD_FLAT_STEP:g} along its steep and flat "
+                f"{FD_STEEP_STEP:g} and {FD_FLAT_STEP:g} along its steep and flat "
                 "directions; the map's O(dt) jumps leave it uncertain by a few 0.01")}
 
 

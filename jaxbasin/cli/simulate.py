@@ -65,15 +65,16 @@ def check_two_carts_args(args) -> None:
 
 def cmd_simulate_two_carts(args) -> int:
     from jaxbasin.systems.two_carts import plots
-    from jaxbasin.systems.two_carts import problem as tc
+    from jaxbasin.systems.two_carts.exact import errors_against_exact, exact_solution, with_exact
+    from jaxbasin.systems.two_carts.simulate import convergence_study, simulate_two_carts
 
     check_two_carts_args(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    data = tc.simulate_two_carts(args.dt, args.t_final, dtype=args.dtype)
-    exact = None if args.no_exact else tc.exact_solution(t_final=args.t_final)
+    data = simulate_two_carts(args.dt, args.t_final, dtype=args.dtype)
+    exact = None if args.no_exact else exact_solution(t_final=args.t_final)
     if exact is not None:
-        data = tc.with_exact(data, exact)
+        data = with_exact(data, exact)
     np.savez(out / "trajectory.npz", **{k: data[k] for k in ARRAYS})
     figures = {"positions_velocities.png": plots.plot_time_histories(data),
                "phase_planes.png": plots.plot_phase_planes(data),
@@ -84,9 +85,9 @@ def cmd_simulate_two_carts(args) -> int:
                "max_residual": float(data["residual"].max()),
                "unsolved_steps": int((data["status"] != 0).sum())}
     if exact is not None:
-        summary["errors_vs_exact"] = tc.errors_against_exact(data, exact)
+        summary["errors_vs_exact"] = errors_against_exact(data, exact)
     if args.convergence:
-        study = tc.convergence_study(CONVERGENCE_DTS, args.t_final, dtype="float64",
+        study = convergence_study(CONVERGENCE_DTS, args.t_final, dtype="float64",
                                      exact=exact)
         figures["convergence.png"] = plots.plot_convergence(study)
         (out / "convergence.json").write_text(json.dumps(

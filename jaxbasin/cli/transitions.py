@@ -120,7 +120,7 @@ def _transitions_ball(args) -> int:
     connect verdict drawn from them in ``OUT/settings.json``. ``--grid N``: height cells
     (default 256)."""
     from jaxbasin.problems.transitions import multi_surface_tables
-    from jaxbasin.systems.multi_surface_ball.problem import (
+    from jaxbasin.systems.multi_surface_ball.connect import (
         MultiSurfaceSetup,
         connect,
         parse_sequence,

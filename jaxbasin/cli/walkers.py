@@ -98,18 +98,18 @@ def check_walker_args(args) -> None:
 def simulate(name: str, walker, state, dt: float, t_final: float) -> tuple[dict, object]:
     """The run as plain arrays (``ARRAYS`` among them) and its figure."""
     if name == "compass-contact":
-        from jaxbasin.systems.compass_contact import problem as cc
-        from jaxbasin.systems.compass_contact.dynamics import walker_settings
         from jaxbasin.systems.compass_contact.plots import plot_walk
+        from jaxbasin.systems.compass_contact.simulate import simulate_contact_walker
+        from jaxbasin.systems.compass_contact.stepper import contact_walker_settings
 
-        run = cc.simulate_walker(t_final=t_final, walker=walker,
-                                 settings=walker_settings(dt=dt), state=state)
+        run = simulate_contact_walker(t_final=t_final, walker=walker,
+                                 settings=contact_walker_settings(dt=dt), state=state)
         return run, plot_walk(run, every=max(1, (len(run["t"]) - 1) // 40))
     from jaxbasin.systems.multilink.plots import plot_stick_strip
-    from jaxbasin.systems.multilink.problem import simulate_walker
+    from jaxbasin.systems.multilink.simulate import simulate_multilink
 
     q0, v0 = (None, None) if state is None else state
-    run = simulate_walker(walker, q0, v0, t_final=t_final, dt=dt)
+    run = simulate_multilink(walker, q0, v0, t_final=t_final, dt=dt)
     run["dt"] = dt
     return run, plot_stick_strip(run, walker.contact_names)
 

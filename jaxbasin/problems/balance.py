@@ -54,7 +54,7 @@ def _compass() -> BalanceProblem:
         NAMED_SEQUENCES,
         compass_task,
     )
-    from jaxbasin.systems.compass_contact.dynamics import walker_state
+    from jaxbasin.systems.compass_contact.stepper import walker_state
 
     def start(task: ModeTask):
         from jaxbasin.systems.compass_contact.dynamics import CompassContact

@@ -54,16 +54,11 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.baselines import scipy_episodes
 from jaxbasin.learn.qlearning import learn
 from jaxbasin.problems import registry
-from jaxbasin.systems.multi_surface_ball import numpy_twin as numpy_m
-
-#: The M-table subtask benchmarked: M2->3 (0-based (1, 2)) of ``jaxbasin connect``'s defaults.
-MTABLE_SUBTASK = (1, 2)
 
 
 def bench_systems() -> list[str]:
@@ -92,7 +87,7 @@ def bench_setup(name: str, batch: int, horizon: int | None = None, **options):
     return plan.setup(batch, horizon, **{k: v for k, v in options.items() if v is not None})
 
 
-def _peak_rss_mib() -> float:
+def peak_rss_mib() -> float:
     # Linux reports ru_maxrss in KiB, macOS in bytes.
     scale = 1.0 / 1024 if sys.platform != "darwin" else 1.0 / (1024 * 1024)
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
@@ -108,7 +103,7 @@ def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
     kw = {"devices": devices} if devices > 1 else {}
     rounds = max(1, -(-episodes // batch))
     episodes = rounds * batch
-    rss0 = _peak_rss_mib()
+    rss0 = peak_rss_mib()
     warm = learn(setup.task, setup.cfg, episodes, seed=seed, **kw)
     rates, slot_rates = [], []
     for r in range(repeats):
@@ -129,12 +124,12 @@ def measure_jax(setup, episodes: int, repeats: int = 3, seed: int = 0,
         "compile_seconds": warm.compile_seconds,
         # decisions actually integrated (slot steps x batch; idle slots at the end included)
         "substeps_per_s": statistics.median(slot_rates) * substeps,
-        "peak_rss_delta_mib": max(0.0, _peak_rss_mib() - rss0),
+        "peak_rss_delta_mib": max(0.0, peak_rss_mib() - rss0),
         "table_mib": np.asarray(warm.q).nbytes / 2**20,
     }
 
 
-def _median_run(runs: list) -> dict:
+def median_run(runs: list) -> dict:
     """The run of median episodes/s (the upper middle one for an even count)."""
     return sorted(runs, key=lambda r: r["episodes_per_s"])[len(runs) // 2]
 
@@ -156,7 +151,7 @@ def measure_numpy(numpy, setup, episodes: int, repeats: int = 3, compact: bool =
     if runs is None:
         runs = [numpy(setup, episodes, seed=seed + r, compact=compact)
                 for r in range(repeats)]
-    best = _median_run(runs)
+    best = median_run(runs)
     out = _baseline_summary(best)
     out["runs_episodes_per_s"] = [r["episodes_per_s"] for r in runs]
     out["compact"] = compact
@@ -174,104 +169,7 @@ def measure_scipy(scipy, setup, episodes: int, seed: int = 0) -> dict | None:
     return out
 
 
-def mtable_setup(batch: int, episodes: int, horizon: int | None = None,
-                 flight: str = "integrator"):
-    """The ``MultiSurfaceSetup`` benchmarked for ``multi-surface-ball``: connect's defaults
-    with the given batch, episodes per run, horizon (default 1) and ``flight``
-    ('integrator', the hybrid RK4 of connect; 'closed_form', the exact apex map, which
-    leaves the M-table logic alone to be timed)."""
-    from jaxbasin.systems.multi_surface_ball.problem import MultiSurfaceSetup
-
-    kw = {} if horizon is None else {"horizon": horizon}
-    return MultiSurfaceSetup(batch=batch, episodes=episodes, transition=flight, **kw)
-
-
-def measure_jax_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
-                       subtask=MTABLE_SUBTASK) -> dict:
-    """M-learning throughput of ``learn_mtable`` on ``subtask`` of ``setup``: one warm-up
-    run (its compile time reported), then the median of ``repeats`` runs of ``episodes``
-    (whole batches) from empty tables, compile time excluded."""
-    from jaxbasin.learn.mtable import learn_mtable
-
-    task, cfg = setup.task(*subtask), setup.mconfig()
-    episodes = max(1, -(-episodes // cfg.batch)) * cfg.batch
-    rss0 = _peak_rss_mib()
-    warm = learn_mtable(task, cfg, episodes, seed=seed)
-    runs = [learn_mtable(task, cfg, episodes, seed=seed + 1 + r) for r in range(repeats)]
-    rates = [r.episodes_per_s for r in runs]
-    return {
-        "batch": cfg.batch,
-        "episodes_per_run": episodes,
-        "episodes_per_s": statistics.median(rates),
-        "runs_episodes_per_s": rates,
-        "warmup_episodes_per_s": warm.episodes_per_s,
-        "compile_seconds": warm.compile_seconds,
-        "goal_hits_per_episode": runs[-1].goal_hits / episodes,
-        "peak_rss_delta_mib": max(0.0, _peak_rss_mib() - rss0),
-        "table_mib": warm.nbytes / 2**20,
-    }
-
-
-def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
-                         subtask=MTABLE_SUBTASK) -> dict | None:
-    """``numpy_mtable`` (``jaxbasin.systems.multi_surface_ball.numpy_twin``) on the same subtask at the same
-    batch: median of ``repeats`` runs of ``episodes`` from empty tables."""
-    batch = setup.mconfig().batch
-    runs = [numpy_m.numpy_mtable(setup, *subtask, episodes, batch=batch, seed=seed + r)
-            for r in range(repeats)]
-    mid = _median_run(runs)
-    return {"episodes_per_s": mid["episodes_per_s"], "episodes": mid["episodes"],
-            "seconds": mid["seconds"], "batch": mid["batch"],
-            "goal_hits_per_episode": mid["goal_hits"] / mid["episodes"],
-            "runs_episodes_per_s": [r["episodes_per_s"] for r in runs]}
-
-
-def bench_mtable(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
-                 baselines: bool = True, horizon: int | None = None, seed: int = 0,
-                 flight: str = "integrator", name: str = "multi-surface-ball") -> dict:
-    """The multi-surface ball's benchmark (its ``BenchPlan.runner``): JAX ``learn_mtable``
-    against the NumPy bitset learner, per batch, in the same process (module docstring).
-    Returns a record with the keys of ``bench_system``'s (``slope``, ``interval``,
-    ``substeps`` None) plus ``subtask``, ``grid``, ``dt``, ``max_steps``, ``transition``
-    and ``episodes_per_run``."""
-    if devices != 1:
-        raise ValueError(f"{name}: the M-table learner runs on one device, got "
-                         f"devices={devices}")
-    per_batch, setup = [], None
-    for b in batches:
-        setup = mtable_setup(b, episodes, horizon, flight)
-        rec = measure_jax_mtable(setup, episodes, repeats, seed)
-        if baselines:
-            rec["numpy_bitset"] = measure_numpy_mtable(setup, rec["episodes_per_run"],
-                                                       repeats, seed)
-        per_batch.append(rec)
-    best = max(per_batch, key=lambda r: r["episodes_per_s"])
-    np_best = best.get("numpy_bitset")
-    base = {"numpy_bitset": np_best and np_best["episodes_per_s"]}
-    ratios = {f"jax/{k}": best["episodes_per_s"] / v for k, v in base.items() if v}
-    task = setup.task(*MTABLE_SUBTASK)
-    return {
-        "system": name,
-        "episodes_per_s": best["episodes_per_s"],
-        "baselines": base,
-        "ratios": ratios,
-        "devices": 1,
-        "batch": best["batch"],
-        "episodes_per_run": best["episodes_per_run"],
-        "slope": None, "interval": None, "substeps": None,
-        "horizon": int(setup.horizon),
-        "subtask": f"{MTABLE_SUBTASK[0] + 1}->{MTABLE_SUBTASK[1] + 1}",
-        "grid": int(setup.n_cells),
-        "dt": float(setup.dt),
-        "max_steps": int(task.max_steps),
-        "transition": setup.transition,
-        "per_batch": per_batch,
-        "baseline_details": {},
-        "machine": machine(),
-    }
-
-
-def _check_one_device_no_horizon(name: str, kind: str, devices: int, horizon, unit: str):
+def check_one_device_no_horizon(name: str, kind: str, devices: int, horizon, unit: str):
     """ValueError unless ``devices == 1`` and ``horizon`` is None (the time-stepped
     benchmarks run on one device and count ``unit`` per run, not episodes)."""
     if devices != 1:
@@ -282,129 +180,14 @@ def _check_one_device_no_horizon(name: str, kind: str, devices: int, horizon, un
                          f"the {unit} per run)")
 
 
-def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
-                    baselines: bool = True, horizon: int | None = None, seed: int = 0,
-                    sweeps: int = 50, name: str = "two-carts") -> dict:
-    """The two carts' benchmark (their ``BenchPlan.runner``): the vmapped Moreau
-    time-stepper against its hand-vectorized NumPy twin, per batch, in the same run
-    (``jaxbasin.systems.two_carts.numpy_twin``). ``episodes`` is the Moreau steps per timed
-    run (each of ``batch`` instances), ``sweeps`` the Gauss–Seidel sweeps per step. Figures
-    are instance-steps per second."""
-    from jaxbasin.systems.two_carts import numpy_twin as numpy_timestepping
-
-    _check_one_device_no_horizon(name, "time-stepper", devices, horizon, "steps")
-    if not baselines:
-        raise ValueError(f"{name}: the time-stepper benchmark always runs its NumPy twin")
-    per_batch = [numpy_timestepping.measure(b, episodes, sweeps, repeats) for b in batches]
-    best = max(per_batch, key=lambda r: r["jax_instance_steps_per_s"])
-    return {
-        "system": name,
-        "kind": "timestepping",
-        "instance_steps_per_s": best["jax_instance_steps_per_s"],
-        "baselines": {"numpy_twin": best["numpy_instance_steps_per_s"]},
-        "ratios": {"jax/numpy_twin": best["median_ratio"]},
-        "devices": 1, "batch": best["batch"], "steps": episodes, "sweeps": sweeps,
-        "per_batch": per_batch, "machine": machine(),
-    }
-
-
-def multilink_task(name: str):
-    """The decision task benchmarked for ``four-link`` (the push-recovery task,
-    ``push_recovery_task``) and ``seven-link`` (the same scheme on the seven-link walker:
-    its torque patterns held for ``PUSH_STEPS`` steps of ``PUSH_DT``, its sweeps, FAIL when
-    a fall point touches the ground)."""
-    from jaxbasin.systems.multilink import problem as pr
-
-    if name == "four-link":
-        return pr.push_recovery_task()
-    from jaxbasin.core.grid import uniform_grid
-    from jaxbasin.systems.multilink.dynamics import SevenLinkWalker
-    from jaxbasin.tasks.timestepped import TimeSteppedTask
-
-    walker = SevenLinkWalker()
-    return TimeSteppedTask(walker, pr.walker_settings(walker),
-                           jnp.asarray(walker.torque_patterns(), jnp.float32),
-                           uniform_grid([-1.0], [1.0], [4]), None, pr.PushOutcome(walker),
-                           steps=pr.PUSH_STEPS, features=lambda st: st.q[2:3])
-
-
-def multilink_starts(task, name: str, batch: int, seed: int = 0):
-    """``(points (batch, 2n), actions (batch,))``: four-link: pushes uniform over the push
-    window (``PushSampler``); seven-link: the stance with the hip velocity uniform in
-    ±0.3 m/s (rigid rotation about the front or rear sole: the twin of a small push).
-    Actions uniform over the torque patterns."""
-    rng = np.random.default_rng(seed)
-    if name == "four-link":
-        u = jnp.asarray(rng.uniform(size=(batch, 2)), jnp.float32)
-        points = np.asarray(jax.vmap(task.sampler.sample)(u), np.float32)
-    else:
-        walker = task.system
-        q0 = np.asarray(walker.stance_q(jnp.float32))
-        q = np.repeat(q0[None], batch, 0)
-        v = np.zeros_like(q)
-        v[:, 0] = rng.uniform(-0.3, 0.3, batch)  # torso's horizontal velocity (m/s)
-        points = np.concatenate([q, v], 1).astype(np.float32)
-    return points, rng.integers(0, task.n_actions, batch).astype(np.int32)
-
-
-def measure_multilink(name: str, batch: int, decisions: int, repeats: int = 3,
-                      seed: int = 0) -> dict:
-    """JAX decisions/s of ``vmap(task.step)`` of ``multilink_task(name)`` on ``batch``
-    instances: ``decisions`` decisions in one ``fori_loop``, compile time excluded (one
-    warm-up), median of ``repeats`` runs. No NumPy twin (compass-contact has one)."""
-    task = multilink_task(name)
-    points, actions = multilink_starts(task, name, batch, seed)
-    jp, ja = jnp.asarray(points), jnp.asarray(actions)
-
-    @jax.jit
-    def run(task, points, actions):
-        s = jax.vmap(task.at)(points)
-        step = jax.vmap(task.step)
-        return jax.lax.fori_loop(0, decisions, lambda _, s: step(s, actions), s)
-
-    t0 = time.perf_counter()
-    final = jax.block_until_ready(run(task, jp, ja))
-    compile_s = time.perf_counter() - t0
-    secs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        final = jax.block_until_ready(run(task, jp, ja))
-        secs.append(time.perf_counter() - t0)
-    work = batch * decisions
-    steps = int(task.steps)
-    status = np.bincount(np.asarray(final.status), minlength=6)
-    return {"batch": batch, "decisions": decisions, "steps_per_decision": steps,
-            "sweeps": int(task.settings.iterations), "jax_compile_s": round(compile_s, 2),
-            "jax_decisions_per_s": work / statistics.median(secs),
-            "jax_instance_steps_per_s": work * steps / statistics.median(secs),
-            "runs_s": [round(x, 3) for x in secs],
-            "final_status_counts": status.tolist()}
-
-
-def bench_walker(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
-                 baselines: bool = True, horizon: int | None = None, seed: int = 0,
-                 name: str = "compass-contact") -> dict:
-    """A time-stepped walker's throughput (its ``BenchPlan.runner``): decisions per second
-    of the vmapped learning-task decision, per batch; ``episodes`` is the decisions per
-    timed run (compass-contact: 31 Moreau steps of 1e-2 τ with 20 sweeps,
-    ``contact_walker_setup``; four-link and seven-link: ``PUSH_STEPS`` = 20 steps of
-    ``PUSH_DT`` = 5 ms with 100 and 300 sweeps, ``push_recovery.walker_settings``).
-    compass-contact also runs its hand-vectorized NumPy twin in the same run
-    (``jaxbasin.systems.compass_contact.numpy_twin``: paired runs, median ratio); the
-    multilinks have no twin. Record keys: ``system``, ``kind`` ('walker'),
-    ``decisions_per_s``, ``instance_steps_per_s``, ``baselines`` ({'numpy_twin'} decisions/s
-    or {}), ``ratios``, ``batch``, ``decisions``, ``steps_per_decision``, ``sweeps``,
-    ``per_batch``, ``machine``."""
-    _check_one_device_no_horizon(name, "walker", devices, horizon, "decisions")
-    if name == "compass-contact":
-        from jaxbasin.systems.compass_contact import numpy_twin as numpy_compass_contact
-
-        if not baselines:
-            raise ValueError(f"{name}: the walker benchmark always runs its NumPy twin")
-        per_batch = [numpy_compass_contact.measure(b, episodes, repeats, seed)
-                     for b in batches]
-    else:
-        per_batch = [measure_multilink(name, b, episodes, repeats, seed) for b in batches]
+def walker_record(name: str, per_batch: list, decisions: int) -> dict:
+    """The record of a time-stepped walker's benchmark from its per-batch measurements
+    (each with ``jax_decisions_per_s``, ``jax_instance_steps_per_s``, ``batch``,
+    ``steps_per_decision``, ``sweeps`` and, with a NumPy twin, ``numpy_decisions_per_s`` and
+    ``median_ratio``): keys ``system``, ``kind`` ('walker'), ``decisions_per_s``,
+    ``instance_steps_per_s``, ``baselines`` ({'numpy_twin'} decisions/s or {}), ``ratios``,
+    ``batch``, ``decisions``, ``steps_per_decision``, ``sweeps``, ``per_batch``,
+    ``machine`` (the fastest batch's figures)."""
     best = max(per_batch, key=lambda r: r["jax_decisions_per_s"])
     twin = best.get("numpy_decisions_per_s")
     return {
@@ -413,7 +196,7 @@ def bench_walker(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
         "instance_steps_per_s": best["jax_instance_steps_per_s"],
         "baselines": {"numpy_twin": twin} if twin else {},
         "ratios": {"jax/numpy_twin": best["median_ratio"]} if twin else {},
-        "devices": 1, "batch": best["batch"], "decisions": episodes,
+        "devices": 1, "batch": best["batch"], "decisions": decisions,
         "steps_per_decision": best["steps_per_decision"], "sweeps": best["sweeps"],
         "per_batch": per_batch, "machine": machine(),
     }

@@ -358,8 +358,8 @@ def _walker_actuated(quick: bool, out: Path) -> Outcome:
 
 
 def _bouncing_ball(quick: bool, out: Path) -> Outcome:
+    from jaxbasin.systems.multi_surface_ball.exact import bouncing_ball_basins
     from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball
-    from jaxbasin.systems.multi_surface_ball.problem import bouncing_ball_basins
 
     data = bouncing_ball_basins()
     x, dx = np.meshgrid(data["x"], data["dx"], indexing="ij")
@@ -394,12 +394,9 @@ def _bouncing_ball(quick: bool, out: Path) -> Outcome:
 
 
 def _connect(quick: bool, out: Path) -> Outcome:
+    from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup, parse_sequence
     from jaxbasin.systems.multi_surface_ball.connect_run import cache_dir, run_connect
-    from jaxbasin.systems.multi_surface_ball.problem import (
-        MultiSurfaceSetup,
-        analytic_switch_intervals,
-        parse_sequence,
-    )
+    from jaxbasin.systems.multi_surface_ball.exact import analytic_switch_intervals
 
     sequence = (2, 3, 1, 2)
     pairs = parse_sequence(sequence, True)
@@ -481,14 +478,15 @@ def _sweep(system: str, quick_grids, quick_per_cell):
 
 def _two_carts(quick: bool, out: Path) -> Outcome:
     from jaxbasin.systems.two_carts import plots
-    from jaxbasin.systems.two_carts import problem as tc
+    from jaxbasin.systems.two_carts.exact import errors_against_exact, exact_solution
+    from jaxbasin.systems.two_carts.simulate import convergence_study, thesis_figures_data
 
     dt, t_final = 1e-3, 15.0 if quick else 60.0
     dts, t_conv = ((4e-3, 2e-3, 1e-3) if quick else (4e-3, 2e-3, 1e-3, 5e-4)), 15.0
-    exact = tc.exact_solution(t_final=t_final)
-    data = tc.thesis_figures_data(dt, t_final, exact=exact)
-    errors = tc.errors_against_exact(data, exact)
-    study = tc.convergence_study(dts, t_conv, dtype="float64")
+    exact = exact_solution(t_final=t_final)
+    data = thesis_figures_data(dt, t_final, exact=exact)
+    errors = errors_against_exact(data, exact)
+    study = convergence_study(dts, t_conv, dtype="float64")
     figures = [_save(f(data), out, name) for f, name in (
         (plots.plot_time_histories, "positions_velocities.png"),
         (plots.plot_phase_planes, "phase_planes.png"), (plots.plot_impulses, "impulses.png"))]
@@ -591,8 +589,8 @@ def _compass_contact(quick: bool, out: Path) -> Outcome:
     period-one gait against the ODE gait (``benchmarks/compass_contact.py`` items 1-2)."""
     import jax
 
+    from jaxbasin.systems.compass_contact.gait import find_contact_gait, map_convergence
     from jaxbasin.systems.compass_contact.plots import plot_map_convergence
-    from jaxbasin.systems.compass_contact.problem import find_contact_gait, map_convergence
     from jaxbasin.systems.compass_walker.dynamics import CompassWalker
     from jaxbasin.systems.compass_walker.gait import find_period_one_gait
 
@@ -642,7 +640,7 @@ def _push_recovery(quick: bool, out: Path) -> Outcome:
     """``benchmarks/push_recovery.py`` at its defaults (2048 episodes, batch 512, 8 random
     sequences per push): max-Q and verified read-outs against the simulation search."""
     from jaxbasin.systems.multilink.plots import plot_push_basin
-    from jaxbasin.systems.multilink.problem import learn_push_basin
+    from jaxbasin.systems.multilink.push_recovery import learn_push_basin
 
     res = learn_push_basin(episodes=2048, batch=512, n_random=8)
     val = res["validation"]

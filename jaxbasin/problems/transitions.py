@@ -106,7 +106,7 @@ class SwitchCells:
         return 1
 
     def state(self, cell, u):
-        from jaxbasin.systems.multi_surface_ball.problem import SwitchState
+        from jaxbasin.systems.multi_surface_ball.task import SwitchState
 
         t = self.task
         n = t.n_heights

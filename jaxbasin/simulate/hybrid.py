@@ -52,8 +52,16 @@ import jax.numpy as jnp
 from jaxbasin.core.fusion import apart
 from jaxbasin.core.pytree import pytree_dataclass, static_field
 from jaxbasin.core.system import RUNNING, ZENO
-
-_PENDING = -1  # internal: a terminal event found but not yet located (end of decision)
+from jaxbasin.simulate.events import (
+    PENDING,
+    cubic_slope,
+    cubic_value,
+    downward_bracket,
+    first_downward_root,
+    hermite_coefficients,
+    hermite_state,
+    root_in_bracket,
+)
 
 LOCATE_METHODS = ("rk4", "off")
 
@@ -96,7 +104,7 @@ class IntegratorSettings:
     the end of the step in which they are detected, for contrast only); ``max_events`` bounds
     the events per step (Zeno guard); ``root_iterations``: Newton steps on the guard's cubic
     before the location's own Newton correction on the re-integrated trajectory. From the
-    quadratic-model start of ``_root_in_bracket``, 2 leave the cubic's root well below the
+    quadratic-model start of ``root_in_bracket``, 2 leave the cubic's root well below the
     RK4 error. Systems with non-terminal events pay them in every vmapped step; systems
     whose events are all terminal once per ``integrate`` call."""
 
@@ -118,132 +126,6 @@ def rk4_step(f: Callable, x, h, k1=None):
     k3 = f(x + (0.5 * h) * k2)
     k4 = f(x + h * k3)
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-
-
-def _hermite_coefficients(g0, d0, g1, d1, h):
-    """Coefficients (c0..c3) of p(s) = Σ c_k s^k on s in [0, 1] (s = t/h)."""
-    hd0, hd1 = h * d0, h * d1
-    c2 = -3.0 * g0 - 2.0 * hd0 + 3.0 * g1 - hd1
-    c3 = 2.0 * g0 + hd0 - 2.0 * g1 + hd1
-    return g0, hd0, c2, c3
-
-
-def _cubic(c0, c1, c2, c3, s):
-    """p(s) = Σ c_k s^k (Horner)."""
-    return ((c3 * s + c2) * s + c1) * s + c0
-
-
-def _cubic_slope(c0, c1, c2, c3, s):
-    """p'(s)."""
-    return (3.0 * c3 * s + 2.0 * c2) * s + c1
-
-
-def _downward_bracket(c0, c1, c2, c3, on_guard: bool = True):
-    """(found, lo, hi): the first monotone piece [lo, hi] of p(s) = Σ c_k s^k on [0, 1] that
-    starts positive and ends non-positive (the pieces are split at p's critical points), or
-    with ``on_guard``, [0, 0] where p(0) = 0 and p turns negative at once (a state on the
-    guard, moving or accelerating inward)."""
-
-    def p(s):
-        return _cubic(c0, c1, c2, c3, s)
-
-    # Critical points: 3 c3 s^2 + 2 c2 s + c1 = 0 (numerically stable quadratic formula).
-    a, b, c = 3.0 * c3, 2.0 * c2, c1
-    disc = b * b - 4.0 * a * c
-    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
-    q = -0.5 * (b + jnp.where(b >= 0, sq, -sq))
-    safe_q = jnp.where(q == 0, 1.0, q)
-    safe_a = jnp.where(a == 0, 1.0, a)
-    r1 = jnp.where(a != 0, q / safe_a, jnp.where(b != 0, -c / jnp.where(b == 0, 1.0, b), 2.0))
-    r2 = jnp.where((a != 0) & (q != 0), c / safe_q, 2.0)
-    real = disc >= 0
-    r1 = jnp.where(real, r1, 2.0)
-    r2 = jnp.where(real, r2, 2.0)
-    lo_c = jnp.clip(jnp.minimum(r1, r2), 0.0, 1.0)
-    hi_c = jnp.clip(jnp.maximum(r1, r2), 0.0, 1.0)
-    zero = jnp.zeros_like(lo_c)
-    one = jnp.ones_like(lo_c)
-    breaks = (zero, lo_c, hi_c, one)
-    values = tuple(p(s) for s in breaks)
-
-    found = jnp.zeros(jnp.shape(lo_c), bool)
-    lo, hi = zero, one
-    for i in (2, 1, 0):  # the earliest qualifying piece wins: iterate from the last
-        piece = (values[i] > 0) & (values[i + 1] <= 0)
-        found = found | piece
-        lo = jnp.where(piece, breaks[i], lo)
-        hi = jnp.where(piece, breaks[i + 1], hi)
-    # A state exactly on the guard and moving inward crosses at s = 0 (a ball at x = 0 with
-    # x' <= 0 under gravity bounces instead of falling through the floor): p(0) = 0 and p < 0
-    # just after, i.e. the first non-zero coefficient is negative.
-    if on_guard:
-        at_start = (c0 == 0) & ((c1 < 0) | ((c1 == 0) & ((c2 < 0) | ((c2 == 0) & (c3 < 0)))))
-        found = found | at_start
-        lo = jnp.where(at_start, zero, lo)
-        hi = jnp.where(at_start, zero, hi)
-    return found, lo, hi
-
-
-def _root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
-    """The root of the cubic in its bracket [lo, hi] (p(lo) > 0 >= p(hi)).
-
-    Start: the first root after ``lo`` of p's quadratic Taylor model at ``lo`` (the secant
-    where that model has none). A secant start is poor when the root lies close to a flat
-    ``lo`` — a ball dropped from rest just above the floor, whose impact is in the first
-    few % of the step: Newton then only halves the distance per iteration, and two
-    iterations left the bounce 20× too high from 1e-5 m (tests/test_hybrid.py). The
-    quadratic model is exact for such ballistic guards. Then Newton steps kept inside the
-    shrinking bracket (bisection when Newton leaves it)."""
-
-    def p(s):
-        return _cubic(c0, c1, c2, c3, s)
-
-    def dp(s):
-        return _cubic_slope(c0, c1, c2, c3, s)
-
-    plo, phi = p(lo), p(hi)
-    denom = jnp.where(plo - phi == 0, 1.0, plo - phi)
-    secant = lo + (hi - lo) * plo / denom
-    # a d^2 + b d + c = 0 with c = p(lo) > 0, b = p'(lo) <= 0: d = 2c / (-b + sqrt(b^2 - 4ac))
-    a, b = 3.0 * c3 * lo + c2, dp(lo)
-    disc = b * b - 4.0 * a * plo
-    q = -b + jnp.sqrt(jnp.maximum(disc, 0.0))
-    ok = (disc >= 0) & (q > 0)
-    taylor = lo + 2.0 * plo / jnp.where(ok, q, 1.0)
-    s = jnp.clip(jnp.where(ok, taylor, secant), lo, hi)
-    for _ in range(iterations):
-        ps = p(s)
-        lo = jnp.where(ps > 0, s, lo)
-        hi = jnp.where(ps > 0, hi, s)
-        slope = dp(s)
-        newton = s - ps / jnp.where(slope == 0, 1.0, slope)
-        inside = (newton >= lo) & (newton <= hi) & (slope != 0)
-        s = jnp.where(inside, newton, 0.5 * (lo + hi))
-    return s
-
-
-def first_downward_root(g0, d0, g1, d1, h, iterations: int = 8, on_guard: bool = True):
-    """First s in [0, 1] where the Hermite cubic of a guard crosses from > 0 to <= 0.
-
-    Arguments are guard values and time derivatives at both ends of a step of size ``h``
-    (any matching shapes). Returns ``(found, s)``; ``s`` is meaningless where not found.
-    The cubic is split at its critical points into monotone pieces; the first piece that
-    starts positive and ends non-positive holds the root, found by Newton steps kept inside
-    the bracket (bisection when Newton leaves it). With ``on_guard`` (static), a guard that
-    is exactly 0 at the step's start and decreasing crosses at s = 0.
-    """
-    c = _hermite_coefficients(g0, d0, g1, d1, h)
-    found, lo, hi = _downward_bracket(*c, on_guard=on_guard)
-    return found, _root_in_bracket(*c, lo, hi, iterations)
-
-
-def hermite_state(x0, f0, x1, f1, h, s):
-    """State at fraction ``s`` of a step ``x0 -> x1`` of size ``h`` by cubic Hermite
-    interpolation (``f`` the vector field at both ends): exact for cubic motion, error
-    O(h^4) otherwise. Used to test a guard's enabling conditions at its crossing."""
-    s2, s3 = s * s, s * s * s
-    return ((2.0 * s3 - 3.0 * s2 + 1.0) * x0 + (h * (s3 - 2.0 * s2 + s)) * f0
-            + (3.0 * s2 - 2.0 * s3) * x1 + (h * (s3 - s2)) * f1)
 
 
 def contact_guards(system, k: int) -> tuple[bool, ...]:
@@ -299,10 +181,10 @@ def _crossing(system, mode, x0, f0, x1, f1, h, iterations: int) -> Crossing:
     contacts = contact_guards(system, g0.shape[0])
     hits = []
     for i in range(g0.shape[0]):
-        c = _hermite_coefficients(g0[i], d0[i], g1[i], d1[i], h)
-        found, lo, hi = _downward_bracket(*c, on_guard=contacts[i])
+        c = hermite_coefficients(g0[i], d0[i], g1[i], d1[i], h)
+        found, lo, hi = downward_bracket(*c, on_guard=contacts[i])
         if iterations > 0:
-            s = _root_in_bracket(*c, lo, hi, iterations)
+            s = root_in_bracket(*c, lo, hi, iterations)
         else:
             s = _crossing_estimate(c, g0[i], g1[i])
         enabled = system.guard_enabled(hermite_state(x0, f0, x1, f1, h, s), mode)[i]
@@ -315,13 +197,13 @@ def _crossing_estimate(c, g0, g1):
     interpolation of the end values refined by one Newton step on the Hermite cubic ``c``
     (error O(h^4) of the step for a guard that ends the step below zero). For a dip inside
     the step (both ends positive) Newton starts from mid-step, so the estimate lies within
-    the dip. Four times cheaper than the bracketed root (``_root_in_bracket``): with it the
+    the dip. Four times cheaper than the bracketed root (``root_in_bracket``): with it the
     vmapped compass-walker decision was 1.4x slower than with tests at the step's ends,
     with this 1.1x (issue 10, ``benchmarks/RESULTS.md``)."""
     denom = jnp.where(g0 - g1 == 0, 1.0, g0 - g1)
     s = jnp.where(g1 < 0, g0 / denom, 0.5)
-    slope = _cubic_slope(*c, s)
-    return jnp.clip(s - _cubic(*c, s) / jnp.where(slope == 0, 1.0, slope), 0.0, 1.0)
+    slope = cubic_slope(*c, s)
+    return jnp.clip(s - cubic_value(*c, s) / jnp.where(slope == 0, 1.0, slope), 0.0, 1.0)
 
 
 def _first_event(c: Crossing, iterations: int):
@@ -383,10 +265,10 @@ def reset_unless_terminal(system, xe, mode, event, before=None):
 
 
 def _freeze_where(defer, state: SimState, f0, out_state: SimState, out_f):
-    """Where ``defer``: the state frozen at the step's start with status ``_PENDING`` (its
+    """Where ``defer``: the state frozen at the step's start with status ``PENDING`` (its
     terminal event is located once, in ``_finalize``) and its vector field ``f0``; else
     (``out_state``, ``out_f``)."""
-    frozen = SimState(state.x, state.mode, jnp.asarray(_PENDING, jnp.int32), state.t,
+    frozen = SimState(state.x, state.mode, jnp.asarray(PENDING, jnp.int32), state.t,
                       state.events)
     out_state = jax.tree.map(lambda a, b: jnp.where(defer, a, b), frozen, out_state)
     return out_state, jnp.where(defer, f0, out_f)
@@ -494,7 +376,7 @@ def _no_pending(system, x):
 def hybrid_step(system, state: SimState, f0, u, h, settings: IntegratorSettings):
     """One fixed step of size ``h`` with events located inside it.
 
-    Returns (state, f at the new state, pending): where the state's status is ``_PENDING``,
+    Returns (state, f at the new state, pending): where the state's status is ``PENDING``,
     ``pending`` tells ``_finalize`` where its terminal event lies — the step's ``Crossing``
     for systems whose events are all terminal, (event index, tau after the frozen state)
     for the others. A state whose status is not RUNNING is returned unchanged."""
@@ -544,7 +426,7 @@ def _finalize(system, state: SimState, f0, u, root, settings):
     if not any(system.terminal_events):
         return state
     event, tau = root
-    is_pending = state.status == _PENDING
+    is_pending = state.status == PENDING
     event = jnp.maximum(event, 0)
     if settings.locate == "off":
         f = lambda x: system.vector_field(x, u, state.mode)  # noqa: E731

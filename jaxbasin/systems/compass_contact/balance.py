@@ -44,8 +44,10 @@ from jaxbasin.systems.compass_contact.dynamics import (
     SWING,
     SWING_BIT,
     CompassContact,
+)
+from jaxbasin.systems.compass_contact.stepper import (
     WalkerState,
-    walker_settings,
+    contact_walker_settings,
     walker_state,
     walker_step,
 )
@@ -150,7 +152,7 @@ def compass_task(counts=COMPASS_COUNTS, dt: float = 0.02, steps: int = 10,
     ``dt`` (τ), keeps of ``keep_decisions`` decisions, cells ``counts`` over (θ, φ, θ', φ')
     on ``COMPASS_LOW/HIGH``; ``iterations`` solver sweeps per step."""
     walker = CompassContact(slope=slope, leg_mass=leg_mass)
-    settings = walker_settings(dt=dt, iterations=iterations)
+    settings = contact_walker_settings(dt=dt, iterations=iterations)
     grid = uniform_grid(COMPASS_LOW, COMPASS_HIGH, tuple(int(c) for c in counts))
     return ModeTask(compass_modes(walker, settings, torques), grid, compass_space(),
                     steps=steps, keep_decisions=keep_decisions)

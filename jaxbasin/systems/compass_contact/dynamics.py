@@ -81,10 +81,10 @@ Example::
     walker = CompassContact()
     q, v = walker.slice_to_state(0.2, -0.2)       # double stance just after a strike
     s0 = initial_state(walker, q, v)
-    s1 = moreau_step(walker, walker_settings(), s0, walker.hip_torque(0.0))
+    s1 = moreau_step(walker, contact_walker_settings(), s0, walker.hip_torque(0.0))
     s1.closed                                      # 1: standing on the stance foot
     w0 = walker_state(walker, q, v)                # with the swing-foot latch
-    w1, strike = walker_step(walker, walker_settings(), w0, walker.hip_torque(0.0))
+    w1, strike = walker_step(walker, contact_walker_settings(), w0, walker.hip_torque(0.0))
 """
 
 from __future__ import annotations
@@ -99,7 +99,7 @@ from jaxbasin.core.pytree import pytree_dataclass, static_field
 from jaxbasin.core.system import check_range
 from jaxbasin.mechanics import contacts as ct
 from jaxbasin.mechanics import lagrangian
-from jaxbasin.simulate.timestepping import TimeStepSettings, TimeStepState, moreau_step, small_dot
+from jaxbasin.simulate.timestepping import TimeStepState, small_dot
 
 #: Bits of ``TimeStepState.closed`` (and indices of the contacts).
 STANCE, SWING, HIP = 0, 1, 2
@@ -114,17 +114,6 @@ CONTACT_FRAMES = ("leg", "slope")
 ARM_CLEARANCE = 1e-4
 #: Gap (in l) reported for the swing foot where its contact is disabled (scuffing).
 SCUFF_GAP = 1.0
-#: Defaults of the time-stepper for this walker (module docstring, "The contact frames").
-DEFAULT_DT = 1e-3
-DEFAULT_ITERATIONS = 20
-DEFAULT_RELAXATION = 1.0
-
-
-def walker_settings(dt: float = DEFAULT_DT, iterations: int = DEFAULT_ITERATIONS,
-                    relaxation: float = DEFAULT_RELAXATION, **kw) -> TimeStepSettings:
-    """Time-stepper settings for the walker: step ``dt`` (τ), ``iterations`` sweeps,
-    over-relaxation ``relaxation`` (others as ``TimeStepSettings``)."""
-    return TimeStepSettings(dt=dt, iterations=iterations, relaxation=relaxation, **kw)
 
 
 def _unit(angle):
@@ -372,71 +361,3 @@ class CompassContact:
                              state.impulse_t[order], closed.astype(jnp.int32), state.residual)
 
 
-def heel_struck(state: TimeStepState):
-    """Whether the step ending in ``state`` struck the ground with the swing foot: its
-    (enabled) contact closed with a positive normal impulse. () bool."""
-    return ((state.closed & SWING_BIT) != 0) & (state.impulse_n[SWING] > 0)
-
-
-def fallen(state: TimeStepState):
-    """Whether the hip contact closed (a fall, thesis §6.3). () bool."""
-    return (state.closed & HIP_BIT) != 0
-
-
-def lifted_off(state: TimeStepState):
-    """Whether the stance foot lifted off in the step ending in ``state`` (running): its
-    contact was open at the step's midpoint, or closed but carrying no normal impulse.
-    () bool.
-
-    The second case is the one that matters: it is Garcia's lift-off, the stance leg going
-    into tension (``θ'² > cos(θ - γ)`` at zero torque). In the leg contact frame the normal
-    impulse is the leg's compression; when the leg would pull, the solver's answer is
-    ``Λ_N = 0``, and the free foot, swinging about the hip, can move along or into the slope
-    (its acceleration across the slope is ``θ'² cos θ - cos γ``, negative for θ > 0.55 at
-    θ' = -1.1), so the gap stays closed while the foot carries nothing. A test of the gap
-    alone called those states standing, and the learned basin of the contact walker had a
-    patch beyond the lift-off edge (θ > 0.55, θ' < -1) that the ODE walker does not have
-    (docs/compass_contact.md, "Lift-off"). With the base at the stance foot a resting
-    stance contact never opens by itself (module docstring), so an open bit 0 is a real
-    lift-off too."""
-    open_ = (state.closed & STANCE_BIT) == 0
-    return open_ | (state.impulse_n[STANCE] <= 0)
-
-
-@pytree_dataclass
-class WalkerState:
-    """The walker's state between Moreau steps: the time-stepper's state (q, v, impulses,
-    the ``closed`` bitmask of contacts (stance foot, swing foot, hip), ...) and the latch
-    ``armed`` () bool of the swing foot's contact (``CompassContact.swing_enabled``)."""
-
-    ts: TimeStepState
-    armed: jax.Array
-
-
-def walker_state(walker: CompassContact, q, v, t=0.0) -> WalkerState:
-    """A running ``WalkerState`` at ``(q, v)`` (4,) each; armed if the swing foot is already
-    clear in front (not on the double-stance slice, where it is behind)."""
-    from jaxbasin.simulate.timestepping import initial_state
-
-    state = initial_state(walker, q, v, t)
-    return WalkerState(state, walker.swing_clear_in_front(state.q))
-
-
-def walker_step(walker: CompassContact, settings: TimeStepSettings, state: WalkerState,
-                u=None, swap: bool = True) -> tuple[WalkerState, jax.Array]:
-    """One Moreau step of the walker with its swing-foot latch; returns ``(state, strike)``.
-
-    The step runs with the contact armed or not as ``state.armed`` says; after it the latch
-    arms if the swing foot is clear in front. At a heel strike (``heel_struck``) with
-    ``swap`` the legs are relabelled (``swap_legs``) and the latch is cleared: the walker
-    walks on, step after step, and bit 0 of ``closed`` is always the stance foot (at the
-    strike step both feet: ``STANCE_BIT | SWING_BIT``). Pure; jit and vmap (``swap`` is
-    static)."""
-    nxt = moreau_step(walker.with_armed(state.armed), settings, state.ts, u)
-    strike = heel_struck(nxt) & (state.ts.status == 0)
-    armed = state.armed | walker.swing_clear_in_front(nxt.q)
-    if swap:
-        swapped = walker.swap_legs(nxt)
-        nxt = jax.tree.map(lambda a, b: jnp.where(strike, a, b), swapped, nxt)
-        armed = armed & ~strike
-    return WalkerState(nxt, armed), strike

@@ -1,7 +1,7 @@
 """The hand-vectorized NumPy twin of the three-contact compass walker's Moreau step, and the
 throughput measurement of ``jaxbasin bench compass-contact`` (JAX against it, same run).
 
-The twin does over a batch, in NumPy, what ``jaxbasin.systems.compass_contact.dynamics.walker_step``
+The twin does over a batch, in NumPy, what ``jaxbasin.systems.compass_contact.stepper.walker_step``
 (``swap=False``, the one-step task's step) does per instance under ``vmap``:
 
 - midpoint ``q_M = q_A + ½Δt v_A``; at ``q_M`` the closed-form mass matrix ``M(q)`` and

@@ -1,7 +1,7 @@
 """Figures of the three-contact compass walker (docs/compass_contact.md).
 
 Plots take the data of ``jaxbasin.systems.compass_contact.problem`` (``map_convergence``,
-``simulate_walker``) and masks on the basin slice, and compute nothing. They build
+``simulate_contact_walker``) and masks on the basin slice, and compute nothing. They build
 ``matplotlib.figure.Figure`` objects directly (no pyplot), so they need no backend and set
 none; save with ``fig.savefig(path)``.
 """

@@ -21,14 +21,14 @@ from jaxbasin.core.jsonio import dumps, read_json
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import REVISION
 from jaxbasin.problems.checks import prepare_out
-from jaxbasin.systems.multi_surface_ball.problem import (
-    bouncing_ball_basins,
+from jaxbasin.systems.multi_surface_ball.connect import (
     connect,
     learn_subtask,
     mtable_bytes,
     parse_sequence,
-    switch_basins_xdx,
 )
+from jaxbasin.systems.multi_surface_ball.exact import bouncing_ball_basins
+from jaxbasin.systems.multi_surface_ball.figures import switch_basins_xdx
 
 
 def cache_params(setup) -> dict:

@@ -1,7 +1,7 @@
 """The NumPy M-table learner (multi-surface ball subtask), packed uint32 bitsets.
 
 For the M-tables (``jaxbasin.learn.mtable``), ``numpy_mtable`` takes a
-``jaxbasin.systems.multi_surface_ball.problem.MultiSurfaceSetup`` and a subtask (start, target) and
+``jaxbasin.systems.multi_surface_ball.connect.MultiSurfaceSetup`` and a subtask (start, target) and
 learns the table of ``learn_subtask`` by hand-vectorized NumPy over the batch: the same
 start sampler, apex-to-apex flight (``numpy_flight``: jaxbasin's fixed-step RK4 and event
 location specialised to one ballistic arc, or the closed form), L1/L2 rule, uniform choice
@@ -25,7 +25,7 @@ WORD_BITS = 32
 
 @dataclass(frozen=True)
 class SwitchProblem:
-    """A multi-surface-ball subtask (``jaxbasin.systems.multi_surface_ball.problem.SwitchTask``) as
+    """A multi-surface-ball subtask (``jaxbasin.systems.multi_surface_ball.task.SwitchTask``) as
     plain NumPy/Python values."""
 
     restitutions: np.ndarray  # (n_surfaces,) float32, the integrator's ε (law applied)
@@ -201,7 +201,7 @@ def numpy_mtable(setup, start: int, target: int, episodes: int, batch: int | Non
     ``numpy_vectorized``), and the next flight is only simulated for waiting episodes.
 
     Args:
-      setup: a ``jaxbasin.systems.multi_surface_ball.problem.MultiSurfaceSetup``.
+      setup: a ``jaxbasin.systems.multi_surface_ball.connect.MultiSurfaceSetup``.
       episodes: episodes to learn from; ``batch``: per lockstep batch (default the setup's
         ``mconfig().batch``).
       seed: NumPy generator seed (the default source of the uniforms).

@@ -31,7 +31,7 @@ def plot_bouncing_ball(data):
     """Fig. 6.5b–d, one panel per restitution ε: B, the states whose next impact rebounds
     faster than c (by simulation, orange), its analytic boundary (the energy height
     x + x'²/(2g) = c²/(2gε²), black) and G, the half-line x = 0, x' > c (blue). ``data``
-    from ``jaxbasin.systems.multi_surface_ball.problem.bouncing_ball_basins``. Returns the figure."""
+    from ``jaxbasin.systems.multi_surface_ball.exact.bouncing_ball_basins``. Returns the figure."""
     eps = data["eps"]
     c = data["goal_speed"]
     fig, axes = plt.subplots(1, len(eps), figsize=(4.2 * len(eps), 4.1), squeeze=False)
@@ -65,7 +65,7 @@ def plot_switch_basins(data):
     surface (orange: the next apex falls in a learned goal cell), disconnected (top: goal G)
     and connected (bottom: goal G_red, the cells from which the rest of the sequence can go
     on), with the analytic boundaries (black dashed). ``data`` from
-    ``jaxbasin.systems.multi_surface_ball.problem.switch_basins_xdx``. Returns the figure."""
+    ``jaxbasin.systems.multi_surface_ball.figures.switch_basins_xdx``. Returns the figure."""
     rows = data["subtasks"]
     x, dx = data["x"], data["dx"]
     fig, axes = plt.subplots(2, len(rows), figsize=(4.0 * len(rows), 7.2), squeeze=False)

@@ -20,7 +20,7 @@ _SEVEN_LINK_LINES = (("hip", "shoulder"), ("hip", "knee1"), ("hip", "knee2"),
 
 def plot_stick_strip(run: dict, contact_names, n_frames: int = 8, spacing: float = 0.8
                      ) -> Figure:
-    """A strip of stick figures from ``simulate_walker`` output (``points`` (n, nc, 2),
+    """A strip of stick figures from ``simulate_multilink`` output (``points`` (n, nc, 2),
     ``t``), ``n_frames`` evenly spaced in time, each shifted by ``spacing`` m; closed
     contacts are drawn filled."""
     names = list(contact_names)

@@ -23,7 +23,7 @@ Behaviour: cart 1 is pulled onto the wall and bounces; when cart 2 is on the wal
 contact force ``λ = -k2 x2`` would turn negative (``x2`` crosses 0 upwards).
 
 ``u`` (the time-stepper's control) is a generalized force on the carts, ``(2,)`` N, or
-None. The exact event-driven solution is ``jaxbasin.systems.two_carts.problem.exact_solution``.
+None. The exact event-driven solution is ``jaxbasin.systems.two_carts.exact.exact_solution``.
 """
 
 from __future__ import annotations

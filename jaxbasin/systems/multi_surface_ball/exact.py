@@ -1,0 +1,107 @@
+"""The multi-surface ball's exact answers, from energy alone (no table, no integrator):
+the switch intervals of every subtask of a sequence (the oracle of ``connect``), the
+single ball's basins of Fig. 6.5 and the energy curves that bound them."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbasin.core.grid import cell_centres
+from jaxbasin.core.system import GOAL
+from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall
+from jaxbasin.systems.multi_surface_ball.flight import height_ratio
+
+
+def analytic_switch_intervals(restitutions, levels, pairs, cyclic: bool, law: str,
+                              h_max: float, max_passes: int = 10_000) -> dict:
+    """Exact sets of switch heights for ``horizon = 1`` (0-based pairs), as intervals [lo, hi).
+
+    Subtask n from surface a to b: a start apex h in (0, h_max) on a flies to r_a h
+    (r = ε² or ε), where the switch needs r_a h >= L(|b - a|) (L(0) = 0, L(1) = L1,
+    L(2) = L2) and r_a h < h_max (window): G_n = [L_n, min(1, r_a) h_max). Handing over at
+    height h' on b, the next subtask switches at r_b h', so
+    G^red_n = G_n ∩ G^red_{n+1} / r_b: lo_n = max(lo_n, lo_{n+1} / r_b),
+    hi_n = min(hi_n, hi_{n+1} / r_b); backward once (acyclic) or round the cycle to a fixed
+    point. Returns {"goal": [(lo, hi)], "reduced": [(lo, hi) or None], "possible": bool,
+    "ratios": [r_a]}."""
+    lv = (0.0, float(levels[0]), float(levels[1]))
+    r = [height_ratio(float(e), law) for e in restitutions]
+    goal = [(lv[abs(b - a)], min(1.0, r[a]) * h_max) for a, b in pairs]
+    n = len(pairs)
+    impossible = {"goal": goal, "reduced": [None] * n, "possible": False, "ratios": r}
+    if any(not lo < hi for lo, hi in goal):
+        return impossible
+    red = list(goal)
+    for _ in range(max_passes if cyclic else 1):
+        before = list(red)
+        for k in range(n - 1 if cyclic else n - 2, -1, -1):
+            nxt, rb = red[(k + 1) % n], r[pairs[k][1]]
+            lo, hi = max(red[k][0], nxt[0] / rb), min(red[k][1], nxt[1] / rb)
+            if not lo < hi:
+                return impossible
+            red[k] = (lo, hi)
+        if red == before:
+            break
+    return {"goal": goal, "reduced": red, "possible": True, "ratios": r}
+
+
+def _switch_boundary(interval, ratio: float, xs, dxs, gravity: float) -> list:
+    """The edges of a switch-height interval [lo, hi) over (x, x') of the start surface:
+    the next apex is E = x + x'^2 / 2g rising (x' > 0) and ratio · E after the bounce
+    (x' <= 0); a list of (x, x') curves inside the raster (empty for no interval)."""
+    if interval is None:
+        return []
+    v = np.linspace(dxs[0], dxs[-1], 400)
+    curves = []
+    for level in interval:
+        for sel, scale in ((v > 0, 1.0), (v <= 0, ratio)):
+            curves.append(energy_curve(level / scale, v[sel], gravity, xs[0], xs[-1]))
+    return curves
+
+
+def bouncing_ball_basins(eps_values=(0.8, 1.0, 1.25), goal_speed: float = 8.0,
+                         x_range=(0.0, 10.0), dx_range=(-15.0, 10.0), n=(80, 100),
+                         dt: float = 0.02, gravity: float = 9.81) -> dict:
+    """Fig. 6.5: B and G of the single bouncing ball for ε < 1, = 1, > 1.
+
+    G = {x = 0, x' > c} (c = ``goal_speed``; ours, the thesis gives none). B (by simulation,
+    ``BouncingBall`` + ``integrate_until_stop``): the states whose *next* impact rebounds
+    faster than c (status GOAL after exactly one event), so that for ε < 1 part of G lies
+    outside B (the thesis's point). Analytic boundary: energy height
+    E = x + x'² / (2g) > c² / (2 g ε²)."""
+    xs = cell_centres(*x_range, n[0])  # cell centres: x > 0, no state on the floor
+    dxs = cell_centres(*dx_range, n[1])
+    X, DX = np.meshgrid(xs, dxs, indexing="ij")
+    pts = jnp.asarray(np.stack([X.ravel(), DX.ravel()], -1), jnp.float32)
+    steps = int(math.ceil((abs(dx_range[0]) + abs(dx_range[1]) + math.sqrt(
+        2 * gravity * x_range[1])) / gravity / dt)) + 4
+    out = {"x": xs, "dx": dxs, "goal_speed": goal_speed, "eps": list(eps_values),
+           "basin": [], "energy_threshold": []}
+
+    def one(ball, p):
+        st = integrate_until_stop(ball, initial_state(p), 0.0, dt, steps)
+        return (st.status == GOAL) & (st.events == 1)
+
+    run = jax.jit(jax.vmap(one, in_axes=(None, 0)))  # ε is a leaf: one compilation
+    v = np.linspace(dxs[0], dxs[-1], 400)
+    out["boundary"] = []
+    for eps in eps_values:
+        ball = BouncingBall(restitution=eps, goal_speed=goal_speed, gravity=gravity)
+        out["basin"].append(np.asarray(run(ball, pts)).reshape(X.shape))
+        e_star = goal_speed ** 2 / (2 * gravity * eps ** 2)
+        out["energy_threshold"].append(e_star)
+        out["boundary"].append(energy_curve(e_star, v, gravity, 0.0, np.inf))
+    return out
+
+
+def energy_curve(level: float, v, gravity: float, x_lo: float, x_hi: float):
+    """The curve x + x'^2 / (2 g) = level over velocities ``v``, as (x, x') arrays, kept
+    where x lies in [x_lo, x_hi] (the analytic boundaries of Fig. 6.5, 6.12, 6.13)."""
+    x = level - np.asarray(v) ** 2 / (2 * gravity)
+    ok = (x >= x_lo) & (x <= x_hi)
+    return x[ok], np.asarray(v)[ok]
