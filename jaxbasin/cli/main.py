@@ -28,6 +28,7 @@ from jaxbasin.cli.balance import add_balance_parser
 from jaxbasin.cli.bench import add_bench_parser
 from jaxbasin.cli.connect import add_connect_parser
 from jaxbasin.cli.gait import add_gait_parser
+from jaxbasin.cli.plans import check_plan_argv
 from jaxbasin.cli.reproduce import add_reproduce_parser
 from jaxbasin.cli.simulate import add_simulate_parser
 from jaxbasin.cli.transitions import add_transitions_parser
@@ -485,6 +486,29 @@ def use_host_devices(n: int) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
 
 
+#: Commands of the form ``jaxbasin COMMAND SYSTEM``, built from the plans (``cli.plans``).
+PLAN_SUBCOMMANDS = ("simulate", "gait", "transitions", "connect", "balance")
+
+
+def problem_files_in(argv: list[str]) -> str | None:
+    """The value of the global ``--problems`` option in ``argv`` (None if absent)."""
+    for i, a in enumerate(argv):
+        if a == "--problems" and i + 1 < len(argv):
+            return argv[i + 1]
+        if a.startswith("--problems="):
+            return a.split("=", 1)[1]
+    return None
+
+
+def _after_globals(argv: list[str]) -> list[str]:
+    """``argv`` without the global options before the command."""
+    out, i = [], 0
+    while i < len(argv) and argv[i].startswith("-"):
+        i += 2 if argv[i] == "--problems" else 1
+    out = argv[i:]
+    return out
+
+
 def _error(message) -> int:
     print(f"jaxbasin: error: {message}", file=sys.stderr, flush=True)
     return 2
@@ -502,13 +526,16 @@ def main(argv: list[str] | None = None) -> int:
         if "matplotlib" in sys.modules:  # imported already (e.g. by a problem file)
             sys.modules["matplotlib"].use("agg")
     try:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        files = problem_files_in(argv)
+        if files:  # before the parser: the commands are built from the problems' plans
+            registry.load_problem_files(files)
+        check_plan_argv(_after_globals(argv), PLAN_SUBCOMMANDS)
         parser = build_parser()
         try:
             args = parser.parse_args(argv)
         except SystemExit as stop:  # argparse: --help, --version, or its error line
             return stop.code if isinstance(stop.code, int) else 2
-        if args.problems:
-            registry.load_problem_files(args.problems)
         devices = getattr(args, "devices", 1) or 1
         if devices > 1 and getattr(args, "num_processes", 1) == 1:
             cores = os.cpu_count() or 1

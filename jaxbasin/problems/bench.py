@@ -46,17 +46,15 @@ Example::
 
 from __future__ import annotations
 
-import os
-import platform
 import resource
 import statistics
 import sys
-import time
 
 import jax
 import numpy as np
 
 from jaxbasin.baselines import scipy_episodes
+from jaxbasin.core.machine import machine
 from jaxbasin.learn.qlearning import learn
 from jaxbasin.problems import registry
 
@@ -312,9 +310,3 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     }
 
 
-def machine() -> dict:
-    """What the figures were measured on."""
-    return {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-            "jax": jax.__version__, "backend": jax.default_backend(),
-            "jax_devices": jax.device_count(), "numpy": np.__version__,
-            "time": time.strftime("%Y-%m-%d %H:%M:%S")}

@@ -29,7 +29,6 @@ reason and the command that runs it.
 from __future__ import annotations
 
 import math
-import platform
 import shutil
 import time
 import traceback
@@ -40,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxbasin.core.machine import machine
 from jaxbasin.problems.registry import add_unique
 
 
@@ -874,17 +874,6 @@ def run_one(entry: Reproduction, out, quick: bool = False) -> dict:
     return record
 
 
-def machine() -> dict:
-    """Where a run ran: cores, platform, Python, JAX and jaxbasin versions."""
-    import os
-
-    import jax
-
-    import jaxbasin
-
-    return {"cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "jax": jax.__version__,
-            "devices": [str(d) for d in jax.devices()], "jaxbasin": jaxbasin.__version__}
 
 
 def _worker_init(problem_files) -> None:

@@ -19,12 +19,12 @@ def hermite_coefficients(g0, d0, g1, d1, h):
     return g0, hd0, c2, c3
 
 
-def cubic_value(c0, c1, c2, c3, s):
+def hermite_value(c0, c1, c2, c3, s):
     """p(s) = Σ c_k s^k (Horner)."""
     return ((c3 * s + c2) * s + c1) * s + c0
 
 
-def cubic_slope(c0, c1, c2, c3, s):
+def hermite_slope(c0, c1, c2, c3, s):
     """p'(s)."""
     return (3.0 * c3 * s + 2.0 * c2) * s + c1
 
@@ -36,7 +36,7 @@ def downward_bracket(c0, c1, c2, c3, on_guard: bool = True):
     guard, moving or accelerating inward)."""
 
     def p(s):
-        return cubic_value(c0, c1, c2, c3, s)
+        return hermite_value(c0, c1, c2, c3, s)
 
     # Critical points: 3 c3 s^2 + 2 c2 s + c1 = 0 (numerically stable quadratic formula).
     a, b, c = 3.0 * c3, 2.0 * c2, c1
@@ -87,10 +87,10 @@ def root_in_bracket(c0, c1, c2, c3, lo, hi, iterations: int):
     shrinking bracket (bisection when Newton leaves it)."""
 
     def p(s):
-        return cubic_value(c0, c1, c2, c3, s)
+        return hermite_value(c0, c1, c2, c3, s)
 
     def dp(s):
-        return cubic_slope(c0, c1, c2, c3, s)
+        return hermite_slope(c0, c1, c2, c3, s)
 
     plo, phi = p(lo), p(hi)
     denom = jnp.where(plo - phi == 0, 1.0, plo - phi)

@@ -54,12 +54,12 @@ from jaxbasin.core.pytree import pytree_dataclass, static_field
 from jaxbasin.core.system import RUNNING, ZENO
 from jaxbasin.simulate.events import (
     PENDING,
-    cubic_slope,
-    cubic_value,
     downward_bracket,
     first_downward_root,
     hermite_coefficients,
+    hermite_slope,
     hermite_state,
+    hermite_value,
     root_in_bracket,
 )
 
@@ -202,8 +202,8 @@ def _crossing_estimate(c, g0, g1):
     with this 1.1x (issue 10, ``benchmarks/RESULTS.md``)."""
     denom = jnp.where(g0 - g1 == 0, 1.0, g0 - g1)
     s = jnp.where(g1 < 0, g0 / denom, 0.5)
-    slope = cubic_slope(*c, s)
-    return jnp.clip(s - cubic_value(*c, s) / jnp.where(slope == 0, 1.0, slope), 0.0, 1.0)
+    slope = hermite_slope(*c, s)
+    return jnp.clip(s - hermite_value(*c, s) / jnp.where(slope == 0, 1.0, slope), 0.0, 1.0)
 
 
 def _first_event(c: Crossing, iterations: int):

@@ -3,7 +3,8 @@ against its hand-vectorized NumPy twin (``numpy_twin``), in the same run."""
 
 from __future__ import annotations
 
-from jaxbasin.problems.bench import check_one_device_no_horizon, machine
+from jaxbasin.core.machine import machine
+from jaxbasin.problems.bench import check_one_device_no_horizon
 
 
 def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
