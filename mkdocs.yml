@@ -9,6 +9,7 @@ site_dir: build/site  # build/ is git-ignored
 strict: true
 nav:
   - Home: README.md
+  - Architecture: architecture.md
   - Hybrid systems: hybrid_systems.md
   - Systems: systems.md
   - Decision tasks: tasks.md
@@ -22,18 +23,19 @@ nav:
   - Balance as contact modes: balance.md
   - API reference:
       - api/index.md
-      - Systems: api/systems.md
+      - Core: api/core.md
+      - Mechanics: api/mechanics.md
       - Simulate: api/simulate.md
       - Decision tasks: api/tasks.md
       - Learn: api/learn.md
       - Basins: api/basins.md
-      - Experiments: api/experiments.md
-      - Plots: api/plots.md
-      - Baselines: api/baselines.md
-      - Mechanics: api/mechanics.md
       - Transitions: api/transitions.md
+      - Baselines: api/baselines.md
       - Balance: api/balance.md
-      - Top-level modules: api/toplevel.md
+      - Plots: api/plots.md
+      - Problems: api/problems.md
+      - Systems: api/systems.md
+      - Command line: api/cli.md
 validation:
   omitted_files: info  # a page not in the nav is still built and linked to
   absolute_links: warn

@@ -4,8 +4,9 @@
     .venv/bin/python benchmarks/ab.py /tmp/jaxbasin-before . [--rounds 3] [--episodes N]
 
 Each round runs, for each tree in turn, a fresh Python process that imports ``jaxbasin`` from
-that tree and times ``learn`` on a bench setup (``jaxbasin.problems.bench.bench_setup``: the thesis
-compass walker, or ``--system cubic``; ``--batch`` to change B) four times, printing the
+that tree and times ``learn`` on a bench setup (``jaxbasin.problems.bench.bench_setup``, or
+``jaxbasin.bench.bench_setup`` in a tree from before that module moved: the thesis compass
+walker, or ``--system cubic``; ``--batch`` to change B) four times, printing the
 best episodes/s of the four (compile excluded). On this shared 2-core machine interference
 only ever slows a run, so the best of several runs and rounds that alternate A and B are what
 to compare; a single pair of runs is not. The learned basin size is printed too: two
@@ -25,7 +26,13 @@ import json, sys
 sys.path.insert(0, {tree!r})
 import jaxbasin
 assert jaxbasin.__file__.startswith({tree!r}), jaxbasin.__file__
-from jaxbasin.problems.bench import bench_setup
+import importlib, os
+# jaxbasin.problems.bench from issue 23 on, jaxbasin.bench before; chosen by the tree's files
+# (not by try/except: an editable install would find the module in the installed tree)
+new = os.path.exists(os.path.join({tree!r}, "jaxbasin", "problems", "bench.py"))
+bench = importlib.import_module("jaxbasin.problems.bench" if new else "jaxbasin.bench")
+assert bench.__file__.startswith({tree!r}), bench.__file__
+bench_setup = bench.bench_setup
 from jaxbasin.learn.qlearning import learn
 setup = bench_setup({system!r}, {batch})
 runs = [learn(setup.task, setup.cfg, {episodes}, seed=0) for _ in range(4)]

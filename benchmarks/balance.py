@@ -5,7 +5,7 @@ results as a markdown section (for the balance section of benchmarks/RESULTS.md)
     python benchmarks/balance.py compass-contact [--out DIR] [--states 48] [--depth 3]
         [--continuations hold,guided] [--search random --tries 8] [--episodes N]
         [--figure docs/figures/balance_evidence_states.png]
-    python benchmarks/balance.py toy --from runs/balance-toy/balance.json   # format only
+    python benchmarks/balance.py balance-toy --from runs/balance-balance-toy/balance.json
 
 ``--from`` formats a ``jaxbasin balance ... --json`` result instead of running.
 """

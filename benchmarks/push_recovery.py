@@ -36,8 +36,8 @@ def main() -> None:
 
     from jaxbasin.systems.multilink.dynamics import FourLinkWalker
     from jaxbasin.systems.multilink.plots import (
-        plot_learning_curve,
         plot_push_basin,
+        plot_push_learning_curve,
         plot_stick_strip,
     )
     from jaxbasin.systems.multilink.push_recovery import (
@@ -74,7 +74,7 @@ def main() -> None:
     }
     (out / "push_recovery.json").write_text(json.dumps(record, indent=2, default=float))
     plot_push_basin(val).savefig(out / "push_recovery_basin.png", dpi=120)
-    plot_learning_curve(res["curve"]).savefig(out / "push_recovery_curve.png", dpi=110)
+    plot_push_learning_curve(res["curve"]).savefig(out / "push_recovery_curve.png", dpi=110)
     # one recovered push, drawn: the largest-velocity cell the greedy policy recovers
     w = FourLinkWalker()
     ll, vv = np.meshgrid(val["lean"], val["velocity"], indexing="ij")

@@ -34,13 +34,9 @@ import numpy as np
 
 from jaxbasin.basins.basin import cells_at, compare_masks
 from jaxbasin.problems.setup import run_experiment
-from jaxbasin.problems.transitions import (
-    build_problem_table,
-    multi_surface_tables,
-    table_setup,
-    witnessed_basin,
-)
+from jaxbasin.problems.transitions import build_problem_table, table_setup, witnessed_basin
 from jaxbasin.systems.cubic.problem import cubic_setup
+from jaxbasin.systems.multi_surface_ball.transitions import subtask_tables
 from jaxbasin.transitions import (
     GridCells,
     basins,
@@ -146,7 +142,7 @@ def walker(samples, counts=None, figures: Path | None = None, figure_samples: in
                     last = (k, pb, wit)
         del table
     if figures is not None and last is not None:
-        from jaxbasin.plots.transitions import plot_bracket, save
+        from jaxbasin.plots.transitions import plot_bracket, save_figure_to
 
         k, pb, wit = last
         shape = tuple(len(v) for v in ts.axes.values())
@@ -157,7 +153,7 @@ def walker(samples, counts=None, figures: Path | None = None, figure_samples: in
                            title=f"compass walker, grid {grid}, K = {k}: heel strike within "
                                  f"{ts.horizon} decisions\n(exact first decision; reference:"
                                  f" actuated bound)")
-        print(save(fig, figures / "transitions_walker.png"))
+        print(save_figure_to(fig, figures / "transitions_walker.png"))
     return rows
 
 
@@ -271,7 +267,7 @@ def multi_surface(k: int):
     ms = MultiSurfaceSetup()
     pairs = [(1, 2), (2, 0), (0, 1)]
     t0 = time.perf_counter()
-    tables = multi_surface_tables(ms, pairs, k)
+    tables = subtask_tables(ms, pairs, k)
     fixed = {p: mtable_fixed_point(t)[0] for p, t in tables.items()}
     t_table = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -300,7 +296,7 @@ def multi_surface(k: int):
 def gap_figure(rows, figures: Path):
     """The gap plot from measured rows: the cubic's cell read-out per grid, and the
     compass walker's point read-out with the witnessed basin (out-of-range = failure)."""
-    from jaxbasin.plots.transitions import plot_gap, save
+    from jaxbasin.plots.transitions import plot_gap, save_figure_to
 
     cubic_rows = [r for r in rows if r.get("system") == "cubic" and "samples" in r]
     walker_rows = [{"grid": r["grid"], "samples": r["samples"],
@@ -319,8 +315,8 @@ def gap_figure(rows, figures: Path):
     if not panels:
         return
     fig = plot_gap(panels)
-    print(save(fig, OUT / "gap.png"))
-    print(save(fig, figures / "transitions_gap.png"))
+    print(save_figure_to(fig, OUT / "gap.png"))
+    print(save_figure_to(fig, figures / "transitions_gap.png"))
 
 
 def main():

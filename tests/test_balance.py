@@ -298,5 +298,57 @@ def test_next_configurations_read_the_basins(tables):
 def test_cli_refuses_a_fall_sequence_before_learning(capsys):
     from jaxbasin.cli.main import main
 
-    assert main(["balance", "toy", "--sequence", "xo,xx", "--no-figures"]) == 2
+    assert main(["balance", "balance-toy", "--sequence", "xo,xx", "--no-figures"]) == 2
     assert "fall contact" in capsys.readouterr().err
+    assert main(["balance", "gridworld"]) == 2  # a system without a balance plan
+    assert "gridworld has no balance plan" in capsys.readouterr().err
+
+
+# -- the command: plans on the problems, the pipeline callable from Python ---------------
+
+
+def test_balance_command_offers_the_systems_with_a_plan_and_translates_options():
+    from jaxbasin.cli.balance import balance_keywords
+    from jaxbasin.cli.main import build_parser
+    from jaxbasin.problems import registry
+    from jaxbasin.problems.balance import BalancePlan, evidence_search, parse_counts
+
+    having = registry.with_plan("balance")
+    assert {"compass-contact", "balance-toy"} <= {p.name for p in having}
+    assert all(isinstance(p.balance, BalancePlan) for p in having)
+    args = build_parser().parse_args(["balance", "balance-toy", "--grid", "4,2,2,2",
+                                      "--continuations", "hold, 1", "--no-demos"])
+    assert args.system == "balance-toy"
+    kw = balance_keywords(args)
+    assert kw["grid"] == (4, 2, 2, 2) and kw["demos"] is False and kw["figures"] is True
+    assert (kw["states"], kw["search"], kw["depth"], kw["tries"], kw["seed"]) == (
+        64, "exhaustive", 3, 16, 0)
+    assert evidence_search("exhaustive", 2, kw["continuations"]) == \
+        Search.exhaustive(2, ("hold", 1)) == evidence_search("exhaustive", 2, ["hold", 1])
+    assert evidence_search("random", tries=5) == Search.randomized(5)
+    with pytest.raises(ValueError, match="comma-separated"):
+        parse_counts("4,x")
+    with pytest.raises(ValueError, match="positive"):
+        parse_counts("4,0")
+
+
+@pytest.mark.slow
+def test_run_balance_from_python(tmp_path):
+    """``run_balance`` is the command without argparse: learn, answer, evidence, JSON."""
+    import json
+
+    from jaxbasin.problems import registry
+    from jaxbasin.problems.balance import run_balance
+
+    toy = registry.get_with_plan("balance-toy", "balance")
+    with pytest.raises(ValueError, match="counts"):
+        run_balance(toy, grid=(4, 2), out=tmp_path)
+    out = run_balance(toy, sequence="xo,xo", grid=(4, 2, 2, 2), episodes=2000, q_episodes=0,
+                      states=2, depth=1, continuations=("hold",), figures=False,
+                      demos=False, out=tmp_path)
+    assert out["system"] == "balance-toy" and len(out["subtasks"]) == 4
+    assert [s["name"] for s in out["sequences"]] == ["requested"]
+    assert out["sequence"] == "xo,xo" and out["figures"] == [] and "uses" not in out
+    assert out["sizes"]["m_episodes"] >= 2000 and out["sizes"]["q_episodes"] == 0
+    saved = json.loads((tmp_path / "balance.json").read_text())
+    assert saved["subtasks"] == out["subtasks"] and out["json"] == str(tmp_path / "balance.json")

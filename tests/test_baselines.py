@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbasin.baselines import numpy_q, problem, scipy_episodes
+from jaxbasin.baselines import numpy_q, problem
 from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import episode_uniforms, learn_mtable, pick_allowed
@@ -15,8 +15,13 @@ from jaxbasin.learn.rng import run_keys
 from jaxbasin.learn.updates import apply_updates
 from jaxbasin.simulate.decision import decision_step
 from jaxbasin.simulate.hybrid import initial_state
+from jaxbasin.systems.compass_walker import numpy_twin as walker_numpy
+from jaxbasin.systems.compass_walker import scipy_twin as walker_scipy
 from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.systems.compass_walker.problem import walker_setup
+from jaxbasin.systems.cubic import numpy_twin as cubic_numpy
+from jaxbasin.systems.cubic import scipy_twin as cubic_scipy
+from jaxbasin.systems.cubic.problem import cubic_setup
 from jaxbasin.systems.multi_surface_ball import numpy_twin as numpy_m
 from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
 from jaxbasin.systems.multi_surface_ball.flight import LAWS, flight_batch, height_ratio
@@ -37,13 +42,14 @@ def _random_states(rng, n):
 def test_numpy_decision_matches_decision_step(setup):
     walker = setup.task.system
     prob = problem.problem_from_setup(setup)
+    twin = walker_numpy.walker_numpy_twin(walker)
     rng = np.random.default_rng(1)
     x0 = _random_states(rng, 4096)
     a = rng.integers(0, prob.n_actions, 4096).astype(np.int32)
     step = jax.jit(jax.vmap(lambda x, a: decision_step(walker, initial_state(x), a)))
     st = step(jnp.asarray(x0), jnp.asarray(a))
     x_jax, status_jax = np.asarray(st.x), np.asarray(st.status)
-    x_np, status_np = numpy_q.numpy_decision(prob, x0.T.copy(), prob.actions[a])
+    x_np, status_np = numpy_q.numpy_decision(prob, twin, x0.T.copy(), prob.actions[a])
     no_event = np.asarray(st.events) == 0
     # Events aside, the statuses agree everywhere except where the end state sits on a
     # terminal boundary at float32 rounding (none in this sample).
@@ -59,12 +65,13 @@ def test_numpy_heel_strike_close_to_jaxbasin(setup):
     # jaxbasin's Hermite location to well below a grid cell on the strikes both find.
     walker = setup.task.system
     prob = problem.problem_from_setup(setup)
+    twin = walker_numpy.walker_numpy_twin(walker)
     th = np.linspace(-0.35, -0.15, 64, dtype=np.float32)
     x0 = np.stack([th, 2 * th - 0.03, np.full_like(th, -0.4), np.full_like(th, -0.6)], 1)
     zero = int(np.argmin(np.abs(np.asarray(walker.actions))))
     step = jax.jit(jax.vmap(lambda x: decision_step(walker, initial_state(x), zero)))
     st = step(jnp.asarray(x0))
-    x_np, status_np = numpy_q.numpy_decision(prob, x0.T.copy(),
+    x_np, status_np = numpy_q.numpy_decision(prob, twin, x0.T.copy(),
                                              np.full(64, prob.actions[zero], np.float32))
     both = (np.asarray(st.status) == GOAL) & (status_np == GOAL)
     assert both.sum() > 32
@@ -86,23 +93,46 @@ def test_numpy_update_equals_apply_updates():
 
 
 def test_baselines_learn_a_little(setup):
-    res = numpy_q.numpy_vectorized(setup, 512, batch=256)
+    res = walker_numpy.numpy_baseline(setup, 512, batch=256)
     assert res["episodes"] == 512 and res["q"].shape == (1, setup.task.grid.n_cells, 19)
     assert res["decisions"] >= 512
-    res_full = numpy_q.numpy_vectorized(setup, 512, batch=256, compact=False)
+    res_full = walker_numpy.numpy_baseline(setup, 512, batch=256, compact=False)
     assert res_full["decisions"] == 512 * setup.cfg.horizon
 
 
 def test_scipy_baseline_learns_a_little(setup):
     pytest.importorskip("scipy")  # an optional dependency of jaxbasin
-    res = scipy_episodes.scipy_per_episode(setup, 3)
+    res = walker_scipy.scipy_baseline(setup, 3)
     assert res["episodes"] == 3 and np.isfinite(res["q"]).all()
+
+
+def test_cubic_twins_learn_a_little():
+    # The generic loops with the cubic system's twins (no events, two tables).
+    cubic = cubic_setup(passive=False, batch=256)
+    res = cubic_numpy.numpy_baseline(cubic, 512, batch=256)
+    assert res["episodes"] == 512 and res["q"].shape == (2, cubic.task.grid.n_cells, 5)
+    assert res["decisions"] >= 512
+    prob = problem.problem_from_setup(cubic)
+    twin = cubic_numpy.cubic_numpy_twin(cubic.task.system)
+    a = float(cubic.task.system.a)
+    x0 = np.array([[a, -a, 0.5], [0.0, 0.0, 1.0]], np.float32)  # in the goal, in the sink
+    _, status = numpy_q.numpy_decision(prob, twin, x0, np.zeros(3, np.float32))
+    assert status.tolist() == [GOAL, FAIL, RUNNING]
+    if scipy_available():
+        res = cubic_scipy.scipy_baseline(cubic, 2)
+        assert res["episodes"] == 2 and np.isfinite(res["q"]).all()
+
+
+def scipy_available() -> bool:
+    from jaxbasin.baselines.scipy_episodes import have_scipy
+
+    return have_scipy()
 
 
 def test_walker_is_the_default_walker(setup):
     prob = problem.problem_from_setup(setup)
     walker = CompassWalker()
-    assert prob.params["slope"] == pytest.approx(walker.slope)
+    assert float(setup.task.system.slope) == pytest.approx(walker.slope)
     assert prob.interval == pytest.approx(walker.interval) and prob.substeps == 4
 
 

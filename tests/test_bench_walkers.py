@@ -107,7 +107,7 @@ def test_compass_contact_bench_end_to_end(capsys):
     import json
 
     (rec,) = json.loads(capsys.readouterr().out)
-    assert rec["system"] == "compass-contact" and rec["kind"] == "walker"
+    assert rec["system"] == "compass-contact" and rec["kind"] == "decisions"
     assert rec["decisions_per_s"] > 0 and rec["baselines"]["numpy_twin"] > 0
     assert rec["ratios"]["jax/numpy_twin"] > 0
     assert rec["steps_per_decision"] == 31 and rec["sweeps"] == 20

@@ -85,6 +85,8 @@ def refused(res: dict, *words: str) -> None:
 
 
 TINY = ["--episodes", "64", "--batch", "16"]
+#: ``jaxbasin connect`` of the one system with a connect plan.
+CONNECT = ["connect", "multi-surface-ball"]
 
 
 def test_refusals_before_anything_is_computed(tmp_path):
@@ -99,12 +101,12 @@ def test_refusals_before_anything_is_computed(tmp_path):
         "sweep_int32": ["sweep", "compass-walker", "--grids", "12,200"],
         "sweep_memory": ["sweep", "cubic", "--grids", "12,20000"],
         "bench_batch": ["bench", "cubic", "--batch", str(10**12)],
-        "connect_int32": ["connect", "--sequence", "2,3", "--grid", "100000"],
+        "connect_int32": [*CONNECT, "--sequence", "2,3", "--grid", "100000"],
         # seeds
         "seed_negative": ["learn", "cubic", "--seed", "-1"],
         "seed_2_63": ["learn", "cubic", "--seed", str(2**63)],
         "seed_20_digits": ["sweep", "cubic", "--seed", "12345678901234567890"],
-        "seed_float": ["connect", "--sequence", "2,3", "--seed", "1e3"],
+        "seed_float": [*CONNECT, "--sequence", "2,3", "--seed", "1e3"],
         # options the system does not use, degenerate settings, no silent defaults
         "gridworld_passive": ["learn", "gridworld", "--passive"],
         "cubic_no_pd": ["learn", "cubic", "--no-pd"],
@@ -115,16 +117,16 @@ def test_refusals_before_anything_is_computed(tmp_path):
         "sweep_grid_1": ["sweep", "cubic", "--grids", "1,12"],
         "bench_zero": ["bench", "--episodes", "0"],
         "bench_slope": ["bench", "gridworld", "--slope", "0.01"],
-        "bench_flight": ["bench", "compass-walker", "--flight", "closed-form"],
+        "bench_flight": ["bench", "compass-walker", "--flight", "closed_form"],
         "bench_nan": ["bench", "--interval", "nan"],
-        "connect_grid_1": ["connect", "--sequence", "2,3", "--grid", "1"],
-        "connect_same": ["connect", "--sequence", "2,2"],
-        "connect_inf": ["connect", "--sequence", "2,3", "--restitution", "0.8,inf,1"],
+        "connect_grid_1": [*CONNECT, "--sequence", "2,3", "--grid", "1"],
+        "connect_same": [*CONNECT, "--sequence", "2,2"],
+        "connect_inf": [*CONNECT, "--sequence", "2,3", "--restitution", "0.8,inf,1"],
         "devices": ["learn", "cubic", "--devices", str(10**6)],
         # --out that is a file, lies under a file, or cannot be created
         "out_file": ["learn", "cubic", "--out", str(a_file)],
         "out_under_file": ["sweep", "cubic", "--out", str(a_file / "sub")],
-        "out_uncreatable": ["connect", "--sequence", "2,3", "--out", "/proc/jaxbasin_no/x"],
+        "out_uncreatable": [*CONNECT, "--sequence", "2,3", "--out", "/proc/jaxbasin_no/x"],
     }
     memory = {"memory": gb4, "readout": 10**8, "sweep_memory": gb4, "bench_batch": gb4}
     res = dict(zip(cases, run_cases([{"argv": v, "memory": memory.get(k)}
@@ -140,7 +142,7 @@ def test_refusals_before_anything_is_computed(tmp_path):
     for k in ("seed_negative", "seed_2_63", "seed_20_digits", "seed_float"):
         refused(res[k], "--seed", "[0, 2^63)")
     refused(res["gridworld_passive"], "--passive", "cubic and compass-walker")
-    refused(res["cubic_no_pd"], "--no-pd", "actuated compass walker")
+    refused(res["cubic_no_pd"], "--no-pd", "compass-walker")
     refused(res["gridworld_horizon"], "--horizon 100", "1..43")
     refused(res["thesis_grid"], "--grid thesis")
     refused(res["resume_force"], "--resume", "--force")
@@ -275,12 +277,12 @@ def test_extend_state_continues_a_run_to_more_episodes():
 
 def test_connect_cache_corruption_names_the_file(tmp_path):
     """A damaged cached M-table or params.json is refused naming the file, left intact."""
-    from jaxbasin.cli.connect import setup_from_args
     from jaxbasin.cli.main import build_parser
     from jaxbasin.core.jsonio import dumps
+    from jaxbasin.systems.multi_surface_ball.commands import setup_from_args
     from jaxbasin.systems.multi_surface_ball.connect_run import cache_dir, cache_params
 
-    argv = ["connect", "--sequence", "2,3", "--grid", "16", "--episodes", "64",
+    argv = [*CONNECT, "--sequence", "2,3", "--grid", "16", "--episodes", "64",
             "--transition", "closed_form", "--no-figures", "--out"]
     setup = setup_from_args(build_parser().parse_args(argv + ["x"]))
     assert cache_params(setup)["jaxbasin"]  # the version is part of the key
@@ -389,13 +391,35 @@ def test_progress_prints_plain_lines_off_a_terminal():
     assert lines[-1].startswith("[" + "#" * 30 + "] 1,000/1,000")
 
 
+@pytest.mark.parametrize("argv, have", [
+    (["simulate", "cubic"], ("two-carts", "compass-contact", "four-link", "seven-link")),
+    (["gait", "cubic", "--json"], ("compass-walker", "compass-contact")),
+    (["connect", "cubic", "--sequence", "2,3"], ("multi-surface-ball",)),
+    (["transitions", "two-carts", "--out", "x"], ("cubic", "compass-walker",
+                                                  "multi-surface-ball")),
+])
+def test_a_system_without_the_plan_is_refused_naming_the_plan(argv, have, capsys):
+    """``jaxbasin COMMAND SYSTEM`` for a registered system whose Problem lacks COMMAND's
+    plan: one error line naming the plan and the systems that have it."""
+    from jaxbasin.cli.main import main
+
+    command, system = argv[:2]
+    assert main(argv) == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines()
+             if ln.startswith("jaxbasin: error:")]
+    assert len(lines) == 1, lines
+    assert f"{system} has no {command} plan (Problem.{command} is not set)" in lines[0]
+    known = lines[0].split(f"jaxbasin {command} knows: ")[1].split(", ")
+    assert set(have) <= set(known) and system not in known
+
+
 def test_help_version_and_flight_names(capsys):
     from jaxbasin.cli.main import build_parser, main
 
     assert main(["bench", "--help"]) == 0
     help_text = " ".join(capsys.readouterr().out.split())
     assert "is set for you" in help_text and "before starting" not in help_text
-    assert "closed-form" in help_text
+    assert "closed_form" in help_text
     assert main(["learn", "--help"]) == 0
     assert "[0, 2^63)" in " ".join(capsys.readouterr().out.split())
     import jaxbasin
@@ -403,10 +427,12 @@ def test_help_version_and_flight_names(capsys):
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"jaxbasin {jaxbasin.__version__}"
     parser = build_parser()
-    for name in ("closed-form", "closed_form"):
-        assert parser.parse_args(["connect", "--sequence", "2,3", "--transition", name]
-                                 ).transition == "closed-form"
-        assert parser.parse_args(["bench", "--flight", name]).flight == "closed-form"
+    # one spelling of the flight, as the API and the records spell it
+    args = parser.parse_args([*CONNECT, "--sequence", "2,3", "--transition", "closed_form"])
+    assert args.transition == "closed_form"
+    assert parser.parse_args(["bench", "--flight", "closed_form"]).flight == "closed_form"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["bench", "--flight", "closed-form"])
 
 
 def test_entry_point_one_line_errors():

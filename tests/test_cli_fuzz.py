@@ -65,7 +65,7 @@ def _bench(rng):
 
 
 def _connect(rng):
-    argv = ["connect"]
+    argv = ["connect", "multi-surface-ball"]
     if rng.random() < 0.9:
         argv += ["--sequence", rng.choice(VALUES + ["2,3", "1,2,3,1", "2,2", "3,1"])]
     for opt in ("--restitution", "--levels", "--horizon", "--grid", "--episodes", "--seed",

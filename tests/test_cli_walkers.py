@@ -111,3 +111,34 @@ def test_gait_compass_contact_near_the_ode_gait(capsys, scipy_gait):
     got = np.array([complex(e["real"], e["imag"]) for e in g["eigenvalues"]])
     # An estimate (docs/compass_contact.md): a stable gait, modulus near the ODE walker's.
     assert np.abs(got).max() < 1 and abs(np.abs(got).max() - np.abs(ev).max()) < 0.15
+
+
+def test_gait_report_and_record_format(capsys):
+    """The printed report and the ``--json`` record of ``jaxbasin gait`` (the generic part,
+    ``problems.gait``), line by line, for a stub ``find``."""
+    from types import SimpleNamespace
+
+    from jaxbasin.problems.gait import run_gait
+
+    gait = {"theta": 0.2, "dtheta": -0.2, "period": 3.8, "iterations": 3, "change": 1e-4,
+            "eigenvalues": [complex(-0.2, 0.5), complex(-0.2, -0.5)],
+            "eigenvalues_method": "stub"}
+    args = SimpleNamespace(slope=0.009, dt=1e-3, tol=1e-6, max_iter=25, guess=None,
+                           json=False)
+    run = dict(find=lambda *a: gait, default_guess=lambda slope: (0.25, -0.25))
+    assert run_gait(SimpleNamespace(name="sys"), args, **run) == 0
+    assert capsys.readouterr().out == (
+        "sys, slope 0.009 rad, dt 0.001 τ: period-one gait just after a heel strike\n"
+        "  theta   0.2000000000 rad\n"
+        "  dtheta  -0.2000000000 rad/τ\n"
+        "  period  3.8000000000 τ\n"
+        "  eigenvalues  -0.20000 - 0.50000i, -0.20000 + 0.50000i  (modulus 0.53852; stub)\n"
+        "  iterations 3, last |P(z) - z| 0.0001\n")
+    args.json = True
+    assert run_gait(SimpleNamespace(name="sys"), args, **run) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert list(record) == ["system", "slope", "dt", "theta", "dtheta", "period",
+                            "eigenvalues", "eigenvalues_method", "iterations", "change",
+                            "guess", "tol", "max_iter"]
+    assert record["eigenvalues"] == [{"real": -0.2, "imag": -0.5}, {"real": -0.2, "imag": 0.5}]
+    assert record["guess"] == [0.25, -0.25] and record["max_iter"] == 25

@@ -272,8 +272,8 @@ def test_walking_reports_contacts_every_step():
     """Walking on along the passive gait: the stance contact (bit 0) is closed at every
     step (the base sits at the stance foot, so it never flickers), the swing contact only
     at the strikes (where the legs are relabelled), the hip never."""
-    run = simulate_contact_walker(0.2003, -0.1998, t_final=8.0, settings=contact_walker_settings(dt=2e-3),
-                          dtype="float64")
+    run = simulate_contact_walker(0.2003, -0.1998, t_final=8.0,
+                                  settings=contact_walker_settings(dt=2e-3), dtype="float64")
     modes = run["modes"][1:]
     assert np.all(modes & STANCE_BIT)
     assert not np.any(modes & HIP_BIT)

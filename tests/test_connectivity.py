@@ -161,9 +161,10 @@ def test_mbasin_against_loops():
     b = np.asarray(mbasin.basin(sub.m, mbasin.region_from_mask(region)))
     want = np.array([(bits[s] & region).any() for s in range(30)])
     np.testing.assert_array_equal(b, want)
-    assert mbasin.basin_size(sub.m, mbasin.region_from_mask(region)) == want.sum()
+    assert mbasin.mtable_basin_size(sub.m, mbasin.region_from_mask(region)) == want.sum()
     entry = np.arange(30) < 10
-    assert mbasin.basin_size(sub.m, mbasin.region_from_mask(region), entry) == want[:10].sum()
+    region_m = mbasin.region_from_mask(region)
+    assert mbasin.mtable_basin_size(sub.m, region_m, entry) == want[:10].sum()
     np.testing.assert_array_equal(np.asarray(bitset.unpack(mbasin.reached_goals(sub.m), 50)),
                                   bits.any(axis=(0, 1)))
     assert mbasin.region_size(mbasin.full_region(50)) == 50

@@ -10,7 +10,8 @@ import pytest
 from jaxbasin.core.system import HALT, ZENO
 from jaxbasin.simulate import IntegratorSettings, initial_state, integrate, integrate_until_stop
 from jaxbasin.simulate.hybrid import first_downward_root
-from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall, MultiSurfaceBall
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall
+from jaxbasin.systems.multi_surface_ball.dynamics import MultiSurfaceBall
 
 G = 9.81
 

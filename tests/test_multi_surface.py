@@ -13,6 +13,7 @@ import pytest
 from jaxbasin.basins import mbasin
 from jaxbasin.cli.connect import add_connect_parser
 from jaxbasin.learn import bitset
+from jaxbasin.systems.bouncing_ball.exact import bouncing_ball_basins
 from jaxbasin.systems.multi_surface_ball.connect import (
     MultiSurfaceSetup,
     connect,
@@ -21,10 +22,7 @@ from jaxbasin.systems.multi_surface_ball.connect import (
     parse_sequence,
     round_height_ratios,
 )
-from jaxbasin.systems.multi_surface_ball.exact import (
-    analytic_switch_intervals,
-    bouncing_ball_basins,
-)
+from jaxbasin.systems.multi_surface_ball.exact import analytic_switch_intervals
 from jaxbasin.systems.multi_surface_ball.figures import switch_basins_xdx
 from jaxbasin.systems.multi_surface_ball.flight import (
     LAWS,
@@ -237,11 +235,16 @@ def test_switch_basins_xdx_and_plots(learned, tmp_path):
             dist = np.minimum(np.abs(apex - lo), np.abs(apex - hi))
             assert np.all(dist[bad] <= CELL + 1e-4), (row["from"], r, dist[bad].max())
             assert analytic.sum() > 0
-    from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball, plot_switch_basins
+    from jaxbasin.systems.bouncing_ball.plots import plot_bouncing_ball
+    from jaxbasin.systems.multi_surface_ball.plots import plot_switch_basins
 
     plot_switch_basins(data).savefig(tmp_path / "switch.png")
     plot_bouncing_ball(bouncing_ball_basins(n=(10, 10))).savefig(tmp_path / "ball.png")
     assert (tmp_path / "switch.png").stat().st_size > 1000
+
+
+#: ``jaxbasin connect`` of the ball (its connect plan).
+CONNECT = ["connect", "multi-surface-ball"]
 
 
 def _parser():
@@ -251,7 +254,7 @@ def _parser():
 
 
 def test_cli_connect_json_and_cache(learned, tmp_path, capsys):
-    args = _parser().parse_args(["connect", "--sequence", "2,3,1,2", "--cyclic", "--json",
+    args = _parser().parse_args([*CONNECT, "--sequence", "2,3,1,2", "--cyclic", "--json",
                                  "--out", str(tmp_path)])
     assert args.func(args) == 0
     out = json.loads(capsys.readouterr().out)
@@ -285,7 +288,7 @@ def test_cli_connect_json_and_cache(learned, tmp_path, capsys):
     (["--sequence", "2,3", "--grid", "1"], "grid"),
 ])
 def test_cli_connect_rejects_bad_input(argv, match, tmp_path):
-    args = _parser().parse_args(["connect", *argv, "--out", str(tmp_path)])
+    args = _parser().parse_args([*CONNECT, *argv, "--out", str(tmp_path)])
     with pytest.raises(ValueError, match=match):
         args.func(args)
 
@@ -475,17 +478,17 @@ def test_random_verdicts_against_brute_force_and_the_analytic_oracle():
 
 
 def _connect_json(capsys, tmp_path, *argv):
-    args = _parser().parse_args(["connect", *argv, "--json", "--no-figures", "--out",
+    args = _parser().parse_args([*CONNECT, *argv, "--json", "--no-figures", "--out",
                                  str(tmp_path)])
     assert args.func(args) == 0
     return json.loads(capsys.readouterr().out)
 
 
 def test_issue_cases_through_the_cli(tmp_path, capsys):
-    """`jaxbasin connect --json` with learned tables (closed-form flight: one compilation
-    per parameter set)."""
+    """`jaxbasin connect multi-surface-ball --json` with learned tables (closed-form flight:
+    one compilation per parameter set)."""
     out = _connect_json(capsys, tmp_path, "--sequence", "2,3,1,2", "--cyclic",
-                        "--restitution", "0.9,1,1.25", "--transition", "closed-form")
+                        "--restitution", "0.9,1,1.25", "--transition", "closed_form")
     assert out["verdict"] == "possible" and out["possible"] is True
     assert out["method"] == "one-round" and "height-gaining" in out["reason"]
     unbounded = analytic_switch_intervals(*ISSUE_CYCLE.values(), CYCLE, True, "velocity",
@@ -493,7 +496,7 @@ def test_issue_cases_through_the_cli(tmp_path, capsys):
     for row, (lo, _) in zip(out["subtasks"], unbounded["reduced"], strict=True):
         assert lo - CELL <= row["min_switch_height"] <= lo + CELL, (row, lo)
     seq = ["--sequence", "1,3", "--restitution", "0.7,1,1.2", "--levels", "4,8",
-           "--transition", "closed-form"]
+           "--transition", "closed_form"]
     out = _connect_json(capsys, tmp_path, *seq, "--h-max", "20")
     assert out["verdict"] == "possible" and out["settings"]["h_max"] == 20.0
     h = out["subtasks"][0]["min_switch_height"]
@@ -505,7 +508,7 @@ def test_issue_cases_through_the_cli(tmp_path, capsys):
 
 @pytest.mark.parametrize("value", ["6", "5", "nan", "inf", "2e6"])
 def test_cli_h_max_is_validated(value, tmp_path):
-    args = _parser().parse_args(["connect", "--sequence", "2,3", "--h-max", value,
+    args = _parser().parse_args([*CONNECT, "--sequence", "2,3", "--h-max", value,
                                  "--out", str(tmp_path)])
     with pytest.raises(ValueError, match=r"--h-max .*\(L2, 1e\+06\] = \(6, 1e\+06\]"):
         args.func(args)

@@ -71,3 +71,81 @@ def test_readme_example_is_the_two_files():
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
     assert blocks == [(EXAMPLE / "pendulum.py").read_text(), PROBLEM_FILE.read_text()]
     assert len(section.splitlines()) < 90
+
+
+# -- a built-in system package, copied out of the package and loaded with --problems DIR --
+
+#: How the copied-package test runs each command a plan offers, at a small size (the
+#: command line after ``jaxbasin --problems DIR``; {name} is the copy's name, {out} a
+#: folder). A plan the copy offers that is missing here fails the test.
+SMALL_RUNS = {
+    "simulate": ["simulate", "{name}", "--t-final", "2", "--no-exact", "--out", "{out}"],
+    "bench": ["bench", "{name}", "--batches", "64", "--episodes", "20", "--repeats", "1",
+              "--json"],
+    "reproduce": ["reproduce", "{name}", "--quick", "--jobs", "1", "--out", "{out}"],
+}
+
+
+def _copy_system(tmp_path, package: str, old: str, new: str) -> Path:
+    """The system package ``package`` copied to ``tmp_path`` with its problem renamed."""
+    import shutil
+
+    src = ROOT / "jaxbasin" / "systems" / package
+    dst = tmp_path / f"{package}_copy"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    for f in dst.glob("*.py"):
+        text = f.read_text()
+        assert "jaxbasin.systems." + package not in text, (
+            f"{f.name} imports its own package by absolute path: a copy would run the "
+            "built-in modules, not its own")
+        f.write_text(text.replace(f'"{old}"', f'"{new}"'))
+    return dst
+
+
+def test_a_copied_system_package_runs_every_command_of_its_plans(tmp_path):
+    """The two carts' package, copied to a folder outside jaxbasin and loaded with
+    ``--problems DIR``, is a system of its own: every command its plans offer runs through
+    the CLI, and what it computes equals the built-in's."""
+    import numpy as np
+
+    from jaxbasin.problems.problem import PLAN_COMMANDS
+
+    copy = _copy_system(tmp_path, "two_carts", "two-carts", "two-carts-copy")
+    base = [sys.executable, "-m", "jaxbasin.cli.main", "--problems", str(copy)]
+
+    def run(*args):
+        res = subprocess.run([*base, *args], capture_output=True, text=True, cwd=tmp_path,
+                             timeout=900)
+        assert res.returncode == 0, (args, res.stderr[-3000:])
+        return res
+
+    listed = json.loads(run("systems", "--json").stdout)
+    rows = {r["system"]: r for r in listed}
+    assert "two-carts-copy" in rows and "two-carts" in rows
+    offered = {c for c in PLAN_COMMANDS if c in rows["two-carts-copy"]["commands"]}
+    assert offered == {c for c in PLAN_COMMANDS if c in rows["two-carts"]["commands"]}
+    assert offered <= set(SMALL_RUNS), f"no small run for {offered - set(SMALL_RUNS)}"
+    assert offered, "the copy offers no command"
+    for command in sorted(offered):
+        outs = {}
+        for name in ("two-carts", "two-carts-copy"):
+            out = tmp_path / f"{command}-{name}"
+            res = run(*[a.format(name=name, out=out) for a in SMALL_RUNS[command]])
+            outs[name] = (out, res)
+        (a, ra), (b, rb) = outs["two-carts"], outs["two-carts-copy"]
+        if command == "simulate":
+            ta, tb = np.load(a / "trajectory.npz"), np.load(b / "trajectory.npz")
+            assert sorted(ta.files) == sorted(tb.files)
+            for k in ta.files:
+                assert np.array_equal(ta[k], tb[k]), k
+        elif command == "bench":
+            ja, jb = json.loads(ra.stdout), json.loads(rb.stdout)
+            ja, jb = (ja[0] if isinstance(ja, list) else ja), (jb[0] if isinstance(jb, list)
+                                                               else jb)
+            assert jb["system"] == "two-carts-copy"
+            assert sorted(ja) == sorted(jb) and ja["batch"] == jb["batch"]
+        elif command == "reproduce":
+            ra_, rb_ = (json.loads((d / "reproduce.json").read_text()) for d in (a, b))
+            na = [e["numbers"] for e in ra_["experiments"]]
+            nb = [e["numbers"] for e in rb_["experiments"]]
+            assert na and na == nb

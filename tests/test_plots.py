@@ -22,7 +22,10 @@ from jaxbasin.basins.basin import compare_masks
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.qlearning import _bin_curve
 from jaxbasin.plots import figures
-from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball, plot_switch_basins
+from jaxbasin.systems.bouncing_ball.plots import plot_bouncing_ball
+from jaxbasin.systems.compass_walker.plots import plot_pd_basins
+from jaxbasin.systems.gridworld.plots import plot_gridworld
+from jaxbasin.systems.multi_surface_ball.plots import plot_switch_basins
 
 MODULES = ("jaxbasin.plots", "jaxbasin.plots.figures", "jaxbasin.systems.multi_surface_ball.plots",
            "jaxbasin.systems.two_carts.plots", "jaxbasin.systems.multi_surface_ball.connect_run",
@@ -137,7 +140,7 @@ def test_pd_basin_figure_has_a_legend_and_names_the_system():
     bound = D > -1.0 - T
     data = {"theta": theta, "dtheta": dtheta, "bound": bound,
             "basins": {25.0: bound & (D > -0.5), 50.0: bound & (D > -0.7)}}
-    fig = figures.plot_pd_basins(data, learned=bound | (D > -1.1))
+    fig = plot_pd_basins(data, learned=bound | (D > -1.1))
     texts = _legend_texts(fig)
     assert any(t.startswith("PD basin") for t in texts)
     assert any(t.startswith("actuated bound") for t in texts)
@@ -149,7 +152,7 @@ def test_pd_basin_figure_has_a_legend_and_names_the_system():
 def test_gridworld_figure_marks_goal_and_uncredited_cells_outside_the_colormap():
     value = np.array([[0.81, 0.9, 0.81], [0.9, 0.0, 0.9], [0.0, 0.9, 0.81]])  # (2,0): blocked
     move = np.zeros((3, 3, 2), int)
-    fig = figures.plot_gridworld(value, move, goal=(1, 1))
+    fig = plot_gridworld(value, move, goal=(1, 1))
     image = fig.axes[0].get_images()[0]
     arr = np.asarray(image.get_array(), float)
     assert np.isnan(arr[1, 1]) and np.isnan(arr[2, 0]) and np.isfinite(arr[0, 0])

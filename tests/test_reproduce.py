@@ -1,16 +1,20 @@
-"""``jaxbasin reproduce``: the experiment registry, the runner and the report (report.md,
-self-contained report.html, reproduce.json), on the cheapest real experiment (the
-gridworld, checked against an independent value iteration) and on synthetic entries."""
+"""``jaxbasin reproduce``: the entries the problems declare (``Problem.reproductions``), the
+runner and the report (report.md, self-contained report.html, reproduce.json), on the
+cheapest real experiment (the gridworld, checked against an independent value iteration)
+and on synthetic entries declared by a synthetic problem."""
 
 import json
 import re
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from jaxbasin.cli.main import main
+from jaxbasin.problems import registry
 from jaxbasin.problems import reproduce as rp
+from jaxbasin.problems.problem import Problem
 from jaxbasin.problems.registry import names
 from jaxbasin.problems.report import report_blocks, to_markdown, verdict
 
@@ -51,16 +55,32 @@ def _fake(key, checks, reason=None, fail=False):
                            run)
 
 
+class _FakeSystem:
+    state_names = ("x",)
+
+
+@contextmanager
+def declared(name, *entries, order=5000):
+    """A synthetic problem declaring ``entries`` (``Problem.reproductions``), registered
+    while the block runs."""
+    problem = registry.register(Problem(name=name, description="synthetic", system=_FakeSystem,
+                                        engine="simulate", reproductions=tuple(entries),
+                                        order=order))
+    try:
+        yield problem
+    finally:
+        registry.PROBLEMS.pop(problem.name)
+
+
 @pytest.fixture
 def fakes():
-    added = [rp.register(_fake("fake-checked", [rp.at_least("score", 0.97, 0.95),
-                                                rp.within("error", 0.2, 0.0, 0.1)])),
-             rp.register(_fake("fake-reason", [], "nothing to compare with")),
-             rp.register(_fake("fake-silent", [])),
-             rp.register(_fake("fake-failing", [], "x", fail=True))]
-    yield added
-    for e in added:
-        rp.REPRODUCTIONS.pop(e.key)
+    added = [_fake("fake-checked", [rp.at_least("score", 0.97, 0.95),
+                                    rp.within("error", 0.2, 0.0, 0.1)]),
+             _fake("fake-reason", [], "nothing to compare with"),
+             _fake("fake-silent", []),
+             _fake("fake-failing", [], "x", fail=True)]
+    with declared("fake-system", *added):
+        yield added
 
 
 def test_check_helpers_judge_their_criteria():
@@ -88,6 +108,51 @@ def test_registry_entries_are_complete_and_cover_the_systems():
     assert [e.key for e in rp.reproductions(["cubic", "gridworld"])] == ["gridworld", "cubic"]
     with pytest.raises(ValueError, match="unknown experiment.*nope.*known: gridworld"):
         rp.reproductions(["nope"])
+
+
+def test_entries_come_from_the_problems_in_their_order():
+    """Each system's package declares its entries; they run in the problems' order
+    (``Problem.order``), then in the order each problem gives them."""
+    owned = rp.owned_reproductions()
+    order = {p.name: p.order for p in registry.problems()}
+    owners = [name for name, _ in owned]
+    assert [order[n] for n in owners] == sorted(order[n] for n in owners)
+    for name, entry in owned:
+        assert entry in registry.get(name).reproductions
+    assert [e.key for e in rp.reproductions(systems=["cubic"])] == \
+        [e.key for e in registry.get("cubic").reproductions]
+    # the systems named are run in the problems' order, whatever the order given
+    both = rp.reproductions(systems=["compass-walker", "gridworld"])
+    assert both[0].key == "gridworld" and {e.key for e in both[1:]} == {
+        e.key for e in registry.get("compass-walker").reproductions}
+    assert rp.reproduction_systems()[0] == "gridworld"
+    assert [e.key for e in rp.reproductions(["cubic"], systems=["cubic"])] == ["cubic"]
+    with pytest.raises(ValueError, match="known: cubic"):
+        rp.reproductions(["gridworld"], systems=["cubic"])
+
+
+def test_unknown_or_entry_less_systems_are_refused(capsys):
+    without = [n for n in names() if not registry.get(n).reproductions]
+    assert without  # e.g. a system added without an experiment
+    with pytest.raises(ValueError, match=f"{without[0]} has no reproduction entries.*"
+                                         "systems with reproduction entries: gridworld"):
+        rp.reproductions(systems=[without[0]])
+    with pytest.raises(ValueError, match="pogo is not a registered system; systems with "
+                                         "reproduction entries: gridworld, "):
+        rp.reproductions(systems=["pogo"])
+    assert main(["reproduce", "pogo", "--list"]) == 2
+    assert "systems with reproduction entries: gridworld" in capsys.readouterr().err
+    assert main(["reproduce", "gridworld", "--list"]) == 0
+    (line,) = capsys.readouterr().out.splitlines()
+    assert line.split()[:2] == ["gridworld", "gridworld"]
+
+
+def test_a_key_two_problems_declare_is_refused():
+    with declared("fake-one", _fake("fake-twice", [])), \
+            declared("fake-two", _fake("fake-twice", [])):
+        with pytest.raises(ValueError, match="'fake-twice' of fake-two is already the key of "
+                                             "an entry of fake-one"):
+            rp.reproductions()
 
 
 def test_report_of_synthetic_entries(tmp_path, fakes, capsys):
@@ -167,29 +232,20 @@ def test_reproduce_errors(capsys, tmp_path):
     assert "jaxbasin learn compass-walker" in listed and Path(str(tmp_path)).exists()
 
 
-def test_left_out_entries_are_named_with_their_command(tmp_path, fakes):
+def test_left_out_entries_are_named_with_their_command(tmp_path):
     """A full-size-only entry is left out at --quick and an opt-in one from every run; the
     report names both as left out, with the command that runs them; --only runs them."""
-    slow = rp.register(rp.replace_fields(_fake("fake-slow", [rp.at_least("s", 1.0, 0.5)]),
-                                         full_only="too slow for --quick"))
-    rare = rp.register(rp.replace_fields(_fake("fake-rare", [rp.at_least("s", 1.0, 0.5)]),
-                                         opt_in="longer than all the rest"))
-    try:
-        keep = {k: e for k, e in rp.REPRODUCTIONS.items()
-                if k in ("fake-checked", "fake-slow", "fake-rare")}
-        others = dict(rp.REPRODUCTIONS)
-        rp.REPRODUCTIONS.clear()
-        rp.REPRODUCTIONS.update(keep)
-        try:
-            quick = rp.reproduce(tmp_path / "q", quick=True)
-            full = rp.reproduce(tmp_path / "f", quick=False)
-            named = rp.reproduce(tmp_path / "n", quick=True, only=["fake-slow", "fake-rare"])
-        finally:
-            rp.REPRODUCTIONS.clear()
-            rp.REPRODUCTIONS.update(others)
-    finally:
-        rp.REPRODUCTIONS.pop(slow.key)
-        rp.REPRODUCTIONS.pop(rare.key)
+    checked = _fake("fake-checked", [rp.at_least("s", 1.0, 0.5)])
+    slow = rp.replace_fields(_fake("fake-slow", [rp.at_least("s", 1.0, 0.5)]),
+                             full_only="too slow for --quick")
+    rare = rp.replace_fields(_fake("fake-rare", [rp.at_least("s", 1.0, 0.5)]),
+                             opt_in="longer than all the rest")
+    with declared("fake-left-out", checked, slow, rare):
+        mine = ["fake-left-out"]  # this system's entries alone (``jaxbasin reproduce SYSTEM``)
+        quick = rp.reproduce(tmp_path / "q", quick=True, systems=mine)
+        full = rp.reproduce(tmp_path / "f", quick=False, systems=mine)
+        named = rp.reproduce(tmp_path / "n", quick=True, only=["fake-slow", "fake-rare"])
+    assert quick["systems"] == mine and named["systems"] is None
     assert [r["key"] for r in quick["experiments"]] == ["fake-checked"]
     assert quick["left_out"] == ["fake-slow", "fake-rare"]
     assert [r["key"] for r in full["experiments"]] == ["fake-checked", "fake-slow"]

@@ -12,10 +12,11 @@ from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.learn import ListSampler
 from jaxbasin.problems.registry import get as get_problem
 from jaxbasin.simulate import decision_step, initial_state, integrate_until_stop
-from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall, MultiSurfaceBall
+from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall
 from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.systems.cubic.dynamics import CubicLinear, controlled_basin_edge
 from jaxbasin.systems.gridworld.dynamics import Gridworld
+from jaxbasin.systems.multi_surface_ball.dynamics import MultiSurfaceBall
 from jaxbasin.tasks import DiscreteTask
 
 

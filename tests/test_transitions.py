@@ -369,3 +369,20 @@ def test_cli_multi_surface_ball(tmp_path):
     assert json.loads((out / "settings.json").read_text())["verdict"] in (
         "possible", "impossible", "undecided")
     assert main(["basin", "--from", str(out / "M2-3")]) == 0
+
+
+def test_cli_transitions_of_the_default_table_plan(tmp_path):
+    """A Q problem with the default plan (``LEARNING_TABLE_PLAN``: its learning task, one
+    decision, the fixed point) through the CLI, and ``table_setup`` refusing a plan that
+    builds no single grid table."""
+    from jaxbasin.cli.main import main
+    from jaxbasin.problems.transitions import table_setup
+
+    out = tmp_path / "grid"
+    assert main(["transitions", "gridworld", "--samples", "1", "--out", str(out)]) == 0
+    settings = json.loads((out / "settings.json").read_text())
+    assert settings["system"] == "gridworld" and settings["hold"] == 1
+    assert settings["horizon"] is None and settings["outer"] is None
+    assert main(["basin", "--from", str(out), "--json"]) == 0
+    with pytest.raises(ValueError, match="not a TablePlan"):
+        table_setup("multi-surface-ball")

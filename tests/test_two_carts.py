@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from jaxbasin.cli.simulate import add_simulate_parser, check_two_carts_args
+from jaxbasin.cli.simulate import add_simulate_parser
 from jaxbasin.systems.two_carts import plots
+from jaxbasin.systems.two_carts.commands import check_simulate_args
 from jaxbasin.systems.two_carts.dynamics import TwoCarts
 from jaxbasin.systems.two_carts.exact import errors_against_exact, exact_solution, with_exact
 from jaxbasin.systems.two_carts.simulate import convergence_study, simulate_two_carts
@@ -155,7 +156,7 @@ def test_cli_writes_trajectory_and_figures(tmp_path):
 def test_cli_rejects_bad_options(argv, match):
     args = _parser().parse_args(["simulate", "two-carts", *argv])
     with pytest.raises(ValueError, match=match):
-        check_two_carts_args(args)
+        check_simulate_args(args)
 
 
 def test_plots_take_data(exact60):

@@ -1,7 +1,8 @@
 """The balance experiment as plain data (thesis §6.3; docs/balance.md): learn the subtasks,
 summarise them, answer configuration sequences with evidence, and demonstrate the §6.3.1
-uses. ``jaxbasin balance`` and ``benchmarks/balance.py`` call these; the figures
-(``jaxbasin.plots.balance``) take their output.
+uses. ``jaxbasin.problems.balance.run_balance`` (``jaxbasin balance``, and through it
+``benchmarks/balance.py``) calls these; the figures (``jaxbasin.plots.balance``) take
+their output.
 """
 
 from __future__ import annotations
@@ -136,12 +137,12 @@ def trajectory_demo(tables: SubtaskTables, inner, ref_actions, push, bound: floa
             "recovery": {k: v.tolist() for k, v in rec.items()}}
 
 
-def run_balance(task: ModeTask, sequences: dict, episodes: int, horizon: int,
-                batch: int = 1024, q_episodes: int = 0, n_states: int = 64, tries: int = 16,
-                seed: int = 0, search: ev.Search | None = None
-                ) -> tuple[SubtaskTables, dict]:
-    """Learn, summarise and answer (the CLI's JSON without the demos): returns the tables
-    and a dict with ``subtasks``, ``sequences``, ``timings``, ``sizes``."""
+def learn_and_answer(task: ModeTask, sequences: dict, episodes: int, horizon: int,
+                     batch: int = 1024, q_episodes: int = 0, n_states: int = 64,
+                     tries: int = 16, seed: int = 0, search: ev.Search | None = None
+                     ) -> tuple[SubtaskTables, dict]:
+    """Learn, summarise and answer (``jaxbasin balance``'s JSON without the demos): returns
+    the tables and a dict with ``subtasks``, ``sequences``, ``timings``, ``sizes``."""
     t0 = time.perf_counter()
     tables = learn_subtasks(task, episodes, horizon, batch=batch, seed=seed,
                             q_episodes=q_episodes)

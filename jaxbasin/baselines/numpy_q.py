@@ -6,11 +6,12 @@ RK4 (with k1 carried over, 4 vector-field evaluations per substep), arrays of sh
 state component, episodes that have ended are *dropped* from the arrays (compaction,
 something a vmapped JAX program cannot do), epsilon-greedy on the whole batch and the
 mean-of-TD-errors duplicate rule of ``jaxbasin.learn.qlearning.apply_updates`` with
-``np.add.at`` (``numpy_apply_updates``). Heel strike: a sign change of g = 2θ - φ over a
-substep (g0 > 0 >= g1) with θ < 0, φ < 0 at both ends, located by linear interpolation of g,
-then (like jaxbasin) the partial step is re-integrated with one RK4 step and one Newton
-correction on g. Unlike jaxbasin's Hermite cubic test this misses heel strikes whose dip lies
-wholly inside one substep (rare, at the basin edge; acceptable for a throughput baseline).
+``np.add.at`` (``numpy_apply_updates``).
+
+The loop is the same for every system; the system's dynamics (vector field, terminal sets,
+events and their resets, the map of the start box to states) come as a ``NumpyTwin``
+written in its package (``jaxbasin/systems/<name>/numpy_twin.py``, e.g. the compass
+walker's heel strike), which the system's ``BenchPlan.numpy`` passes in.
 
 ``tests/test_baselines.py`` checks ``numpy_decision`` against ``decision_step`` and
 ``numpy_apply_updates`` against ``apply_updates``.
@@ -19,21 +20,22 @@ wholly inside one substep (rare, at the basin edge; acceptable for a throughput 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from jaxbasin.baselines.problem import (
     F32,
     FAIL,
-    GOAL,
     RUNNING,
-    Problem,
+    TwinProblem,
     problem_from_setup,
     sample_starts,
 )
 
 
-def cell_index(problem: Problem, x) -> np.ndarray:
+def cell_index(problem: TwinProblem, x) -> np.ndarray:
     """Flat C-order cell index of states x (d, n), the clip rule of jaxbasin.core.grid."""
     flat = np.zeros(x.shape[1], np.int64)
     for i, (inner, n) in enumerate(zip(problem.inner_edges, problem.shape, strict=True)):
@@ -41,80 +43,56 @@ def cell_index(problem: Problem, x) -> np.ndarray:
     return flat
 
 
-# ---------------------------------------------------------------------------------------
-# NumPy dynamics: fixed-step float32 RK4 on component arrays
-# ---------------------------------------------------------------------------------------
-def walker_field(x, u, slope):
-    """Compass-walker vector field on x (4, n), torques u (n,)."""
-    th, ph, dth, dph = x
-    s = np.sin(th - slope)
-    c = np.cos(th - slope)
-    return np.stack([dth, dph, s, s + np.sin(ph) * (dth * dth - c) + u])
-
-
-def cubic_field(x, u, a):
-    x1, x2 = x
-    return np.stack([-x1 * (x1 + a) * (x1 - a) + u, -x2])
-
-
 def rk4(f, x, h, k1):
-    """One classical RK4 step, in the operation order of jaxbasin.simulate.hybrid.rk4_step;
-    ``h`` is a float32 scalar or an (n,) array."""
+    """One classical RK4 step of the field ``f`` (x (d, n) -> (d, n)) from x with the
+    field at x given (``k1``), in the operation order of jaxbasin.simulate.hybrid.rk4_step;
+    ``h`` is a float32 scalar or an (n,) array. Four field evaluations per step with k1
+    carried over from the previous step's end."""
     k2 = f(x + (F32(0.5) * h) * k1)
     k3 = f(x + (F32(0.5) * h) * k2)
     k4 = f(x + h * k3)
     return x + (h / F32(6.0)) * (k1 + F32(2.0) * (k2 + k3) + k4)
 
 
-def walker_terminal(x, slope, lift_off):
-    th, ph, dth = x[0], x[1], x[2]
-    fail = (np.abs(th) > F32(0.5 * np.pi)) | (np.abs(ph) > F32(np.pi))
-    if lift_off:
-        fail |= np.cos(th - slope) - dth * dth < 0
-    return fail
+@dataclass(frozen=True)
+class NumpyTwin:
+    """A system's dynamics in NumPy float32 on component arrays (d, n), written in its
+    package (e.g. ``jaxbasin.systems.cubic.numpy_twin``) for ``numpy_decision``.
+
+    field(x (d, n), u (n,)) -> ẋ (d, n): the vector field under controls u;
+    terminal(x (d, n)) -> status (n,) int32: RUNNING, or GOAL / FAIL for states in a
+      terminal set (tested on the start state and after every substep);
+    crossed(x0, x1 (d, n)) -> (n,) bool: an event (a guard crossing) over the substep from
+      x0 to x1 (None: the system has no events); it takes precedence over ``terminal``;
+    jump(x0 (d, k), f0 (d, k), x1 (d, k), u (k,), h) -> (x_after (d, k), status): for the
+      k crossing episodes (field f0 at x0, substep h), locate the event and apply its reset;
+      the episode ends there with ``status`` (scalar or (k,));
+    start(z (k, n)) -> x (d, n): the start box's points as states (None: the same).
+    """
+
+    field: Callable
+    terminal: Callable
+    crossed: Callable | None = None
+    jump: Callable | None = None
+    start: Callable | None = None
 
 
-def walker_heel_strike_reset(x):
-    th, dth = x[0], x[2]
-    c2 = np.cos(F32(2.0) * th)
-    return np.stack([-th, F32(-2.0) * th, c2 * dth, c2 * (F32(1.0) - c2) * dth])
-
-
-def terminal_status(problem: Problem, x):
-    """Status (n,) int32 of states x (d, n) from the terminal sets alone (no events)."""
-    p = problem.params
-    if problem.system == "compass-walker":
-        fail = walker_terminal(x, F32(p["slope"]), p["lift_off"])
-        return np.where(fail, FAIL, RUNNING).astype(np.int32)
-    a, r = F32(p["a"]), F32(p["goal_radius"])
-    near = lambda c: (np.abs(x[0] - c) < r) & (np.abs(x[1]) < r)  # noqa: E731
-    return np.where(near(a), GOAL, np.where(near(-a), FAIL, RUNNING)).astype(np.int32)
-
-
-def numpy_decision(problem: Problem, x, u):
-    """One decision for states x (d, n) float32 under controls u (n,) float32.
+def numpy_decision(problem: TwinProblem, twin: NumpyTwin, x, u):
+    """One decision of ``problem.substeps`` RK4 substeps of the twin's field for states
+    x (d, n) float32 under controls u (n,) float32.
 
     Returns (x_after (d, n), status (n,) int32). Every episode given is taken as running.
-    Episodes that stop inside the decision are dropped from the working arrays."""
-    p = problem.params
+    Episodes that stop inside the decision (a terminal set, an event) are dropped from the
+    working arrays."""
     n = x.shape[1]
     h = F32(problem.interval) / F32(problem.substeps)
     out_x = x.copy()
     status = np.zeros(n, np.int32)
     live = np.arange(n)
-    if problem.system == "compass-walker":
-        slope = F32(p["slope"])
-
-        def field(xx, uu):
-            return walker_field(xx, uu, slope)
-    else:
-        a = F32(p["a"])
-
-        def field(xx, uu):
-            return cubic_field(xx, uu, a)
+    field = twin.field
 
     # Terminal sets are tested on the starting state too (as jaxbasin.simulate.integrate does).
-    start = terminal_status(problem, x)
+    start = twin.terminal(x)
     xl, ul = x, u
     if start.any():
         status[:] = start
@@ -126,34 +104,19 @@ def numpy_decision(problem: Problem, x, u):
             break
         f = lambda xx, uu=ul: field(xx, uu)  # noqa: E731
         x1 = rk4(f, xl, h, fl)
-        if problem.system == "compass-walker":
-            g0 = F32(2.0) * xl[0] - xl[1]
-            g1 = F32(2.0) * x1[0] - x1[1]
-            ev = ((xl[0] < 0) & (xl[1] < 0) & (x1[0] < 0) & (x1[1] < 0)
-                  & (g0 > 0) & (g1 <= 0))
-            if ev.any():  # locate: linear interpolation, RK4 partial step, Newton on g
+        stop_status = twin.terminal(x1)
+        stop = stop_status != RUNNING
+        done = stop
+        if twin.crossed is not None:
+            ev = twin.crossed(xl, x1)
+            if ev.any():
                 e = np.nonzero(ev)[0]
-                tau = h * (g0[e] / (g0[e] - g1[e]))
-                ue = ul[e]
-                fe0 = fl[:, e]
-                xe = rk4(lambda xx, uu=ue: field(xx, uu), xl[:, e], tau, fe0)
-                fe = field(xe, ue)
-                ge = F32(2.0) * xe[0] - xe[1]
-                de = F32(2.0) * fe[0] - fe[1]
-                dt = -ge / np.where(de == 0, F32(1.0), de)
-                dt = np.where(np.isfinite(dt), dt, F32(0.0))
-                xe = xe + dt * fe
-                out_x[:, live[e]] = walker_heel_strike_reset(xe)
-                status[live[e]] = GOAL
-            fail = walker_terminal(x1, slope, p["lift_off"]) & ~ev
-            stop_status = np.where(fail, FAIL, RUNNING)
-            stop = fail | ev
-        else:
-            stop_status = terminal_status(problem, x1)
-            stop = stop_status != RUNNING
-            ev = np.zeros_like(stop)
+                x_after, ev_status = twin.jump(xl[:, e], fl[:, e], x1[:, e], ul[e], h)
+                out_x[:, live[e]] = x_after
+                status[live[e]] = ev_status
+                done = stop & ~ev
+                stop = stop | ev
         if stop.any():
-            done = stop & ~ev
             out_x[:, live[done]] = x1[:, done]
             status[live[done]] = stop_status[done]
             keep = ~stop
@@ -183,9 +146,10 @@ def numpy_apply_updates(q, flat, delta, active, alpha, counts=None):
     return q
 
 
-def numpy_vectorized(setup, episodes: int, batch: int | None = None, seed: int = 0,
-                     q=None, compact: bool = True) -> dict:
-    """Batched Q-learning in NumPy on the setup's problem (module docstring).
+def numpy_vectorized(setup, twin: NumpyTwin, episodes: int, batch: int | None = None,
+                     seed: int = 0, q=None, compact: bool = True) -> dict:
+    """Batched Q-learning in NumPy on the setup's problem with the system's dynamics
+    ``twin`` (module docstring).
 
     ``compact=False`` keeps finished episodes in the arrays and simulates every episode for
     the whole horizon (masked, as the vmapped JAX engine does): the same work as jaxbasin.
@@ -207,7 +171,7 @@ def numpy_vectorized(setup, episodes: int, batch: int | None = None, seed: int =
     t0 = time.perf_counter()
     while done < episodes:
         b = min(batch, episodes - done)
-        x = sample_starts(prob, rng, b)
+        x = sample_starts(prob, rng, b, twin.start)
         alive = np.ones(b, bool)
         for _ in range(prob.horizon):
             if x.shape[1] == 0:
@@ -218,7 +182,7 @@ def numpy_vectorized(setup, episodes: int, batch: int | None = None, seed: int =
             greedy = np.argmax(q[0, s], axis=-1)
             explore_mask = rng.random(n, dtype=F32) < explore
             a = np.where(explore_mask, rng.integers(0, n_actions, n), greedy)
-            x2, status = numpy_decision(prob, x, prob.actions[a])
+            x2, status = numpy_decision(prob, twin, x, prob.actions[a])
             if not compact:  # finished episodes stay frozen and inactive, as in jaxbasin
                 x2 = np.where(alive, x2, x)
                 status = np.where(alive, status, FAIL)

@@ -2,11 +2,13 @@
 
 Both ``jaxbasin.baselines.numpy_q.numpy_vectorized`` and
 ``jaxbasin.baselines.scipy_episodes.scipy_per_episode`` take a
-``jaxbasin.problems.setup.Setup`` (``walker_setup`` or ``cubic_setup``) and read from it,
-through ``problem_from_setup``, everything that defines the problem: the system's parameters
-(slope, torque levels, decision interval, RK4 substeps, lift-off test), the grid edges, the
-start distribution (``sample_starts``), the horizon and the learning constants (α, γ,
-ε-greedy, reward, initial values, reward schemes). Only the *way of computing* differs.
+``jaxbasin.problems.setup.Setup`` and read from it, through ``problem_from_setup``,
+everything that defines the learning problem apart from the dynamics: the controls, the
+decision interval and its RK4 substeps, the grid edges, the start box (``sample_starts``),
+the horizon and the learning constants (α, γ, ε-greedy, reward, initial values, reward
+schemes). The dynamics come from the system's twin (``numpy_q.NumpyTwin``,
+``scipy_episodes.ScipyTwin``, written in the system's package, e.g.
+``jaxbasin.systems.cubic.numpy_twin``). Only the *way of computing* differs from the engine.
 
 Random numbers come from NumPy's generator, not from jaxbasin's per-episode keys, so the
 baselines learn the same problem but not bit-identical tables.
@@ -15,29 +17,30 @@ baselines learn the same problem but not bit-identical tables.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-RUNNING, GOAL, FAIL = 0, 1, 2  # the status codes of jaxbasin.core.system
+from jaxbasin.core.system import FAIL, GOAL, RUNNING
 
 F32 = np.float32
 
+__all__ = ["F32", "FAIL", "GOAL", "RUNNING", "TwinProblem", "problem_from_setup", "sample_starts"]
+
 
 @dataclass(frozen=True)
-class Problem:
-    """Everything a baseline needs, as plain NumPy/Python values."""
+class TwinProblem:
+    """Everything a baseline needs apart from the dynamics, as plain NumPy/Python values."""
 
-    system: str  # "compass-walker" or "cubic"
-    params: dict  # system parameters (floats / tuples)
     actions: np.ndarray  # (A,) float32 control levels
-    interval: float
-    substeps: int
-    horizon: int
+    interval: float  # decision interval (the system's time unit)
+    substeps: int  # fixed RK4 substeps per decision
+    horizon: int  # decisions per episode
     inner_edges: tuple  # per dimension, interior cell edges (float32)
     shape: tuple  # cells per dimension
-    sampler_low: np.ndarray
-    sampler_high: np.ndarray
+    sampler_low: np.ndarray  # (k,) float32 corner of the start box
+    sampler_high: np.ndarray  # (k,) float32
     alpha: float
     gamma: float
     explore: float
@@ -54,21 +57,14 @@ class Problem:
         return int(self.actions.shape[0])
 
 
-def problem_from_setup(setup) -> Problem:
-    """Extract a ``Problem`` from a jaxbasin experiment ``Setup`` (walker or cubic)."""
+def problem_from_setup(setup) -> TwinProblem:
+    """A ``TwinProblem`` from a jaxbasin experiment ``Setup`` whose task is a ``HybridTask``
+    (system with ``actions``, ``interval``, ``substeps``; a box sampler with ``low``,
+    ``high``)."""
     system = setup.task.system
-    name = setup.name
-    if name == "compass-walker":
-        params = {"slope": float(system.slope), "lift_off": bool(system.lift_off)}
-    elif name == "cubic":
-        params = {"a": float(system.a), "goal_radius": float(system.goal_radius)}
-    else:
-        raise ValueError(f"no NumPy/scipy baseline for {name!r} (compass-walker, cubic)")
     cfg = setup.cfg
     grid = setup.task.grid
-    return Problem(
-        system=name,
-        params=params,
+    return TwinProblem(
         actions=np.asarray(system.actions, F32),
         interval=float(system.interval),
         substeps=int(system.substeps),
@@ -86,11 +82,11 @@ def problem_from_setup(setup) -> Problem:
     )
 
 
-def sample_starts(problem: Problem, rng, n: int) -> np.ndarray:
-    """Initial states (d, n) float32 from the setup's start distribution."""
+def sample_starts(problem: TwinProblem, rng, n: int,
+                  to_state: Callable | None = None) -> np.ndarray:
+    """Initial states (d, n) float32: points uniform in the start box (k, n), mapped by
+    ``to_state`` (k, n) -> (d, n) (the twin's ``start``, e.g. a slice of the state space to
+    full states; None: the box is the state space)."""
     lo, hi = problem.sampler_low, problem.sampler_high
     z = lo[:, None] + rng.random((lo.shape[0], n), dtype=F32) * (hi - lo)[:, None]
-    if problem.system == "compass-walker":  # double-stance slice (θ, θ') -> full state
-        th, dth = z[0], z[1]
-        return np.stack([th, F32(2.0) * th, dth, (F32(1.0) - np.cos(F32(2.0) * th)) * dth])
-    return z
+    return z if to_state is None else to_state(z)

@@ -26,7 +26,7 @@ def basin(m, region):
     return jnp.any(bitset.intersects(m, region), axis=-1)
 
 
-def basin_size(m, region, cells=None) -> int:
+def mtable_basin_size(m, region, cells=None) -> int:
     """|B(R)|, counted over the cells where the bool mask ``cells`` holds (all if None)."""
     b = basin(m, region)
     if cells is not None:

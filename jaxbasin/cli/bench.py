@@ -1,92 +1,97 @@
 """``jaxbasin bench``: learning throughput with baselines measured in the same run.
 
-    jaxbasin bench [SYSTEM ...] [--batch B ...] [--devices D] [--json]
+    jaxbasin bench [SYSTEM ...] [--batch B ...] [--devices D] [PLAN OPTIONS] [--json]
 
-A thin layer over ``jaxbasin.problems.bench.bench_system``. ``--json`` prints a list with one object
-per system: {"system", "episodes_per_s", "baselines": {"scipy_per_episode",
-"numpy_vectorized"}, "ratios", "devices", "batch", "slope", "interval", "substeps",
-"horizon", ...}. For ``multi-surface-ball`` (the M-table learner on connect's subtask M2->3)
-the baselines are {"numpy_bitset"} and slope, interval and substeps are null.
+A thin layer over ``jaxbasin.problems.bench.bench_system``: every problem with a
+``BenchPlan`` is offered, each plan's own options (``BenchPlan.options``, e.g. a walker's
+``--slope``) become options of the command, refused for the systems whose plans lack them.
+``--json`` prints a list with one record per system; the text output is chosen by the
+record's ``kind``: the Q engine's episodes/s against ``numpy_vectorized`` and
+``scipy_per_episode`` ("episodes"), an M-table learner's against a NumPy bitset learner
+("mtable"), a time-stepper's instance-steps/s ("timestepping") and a time-stepped decision
+task's decisions/s ("decisions", ``decision_record``).
 """
 
 from __future__ import annotations
 
 from jaxbasin.core.jsonio import dumps
-from jaxbasin.problems.checks import (
-    finite_float,
-    flight_name,
-    horizon_int,
-    positive_float,
-    positive_int,
-)
+from jaxbasin.problems.checks import horizon_int, positive_int
+from jaxbasin.problems.problem import Option
 
-#: ``--flight`` (and ``connect --transition``) values; 'closed_form' is accepted too.
-FLIGHTS = ("integrator", "closed-form")
+
+def plan_cli_options() -> dict[str, tuple[Option, list[str]]]:
+    """The command-line options of the benchmark plans, by keyword: (the ``Option`` of the
+    first plan in registry order that declares it, the problems declaring it). Bare-name
+    options (no flag) are left out."""
+    from jaxbasin.problems import registry
+    from jaxbasin.problems.bench import option_name
+
+    found: dict[str, tuple[Option, list[str]]] = {}
+    for problem in registry.with_plan("bench"):
+        for o in problem.bench.options:
+            if isinstance(o, str):
+                continue
+            entry = found.setdefault(option_name(o), (o, []))
+            entry[1].append(problem.name)
+    return found
 
 
 def add_bench_parser(subparsers) -> None:
-    """Register the ``bench`` command on an argparse ``subparsers`` object."""
+    """Register the ``bench`` command on an argparse ``subparsers`` object: the command's
+    options, then each benchmark plan's (``plan_cli_options``)."""
+    from jaxbasin.problems.bench import bench_plan, bench_systems, default_bench_systems
+
+    benched = bench_systems()
+    with_scipy = [n for n in benched if bench_plan(n).scipy is not None]
     p = subparsers.add_parser(
         "bench", help="measure learning episodes/s against NumPy and scipy baselines")
     p.add_argument("systems", nargs="*", metavar="SYSTEM",
-                   help="one or more problems with a benchmark plan (compass-walker, cubic, "
-                        "gridworld, multi-surface-ball, ...; default compass-walker)")
-    p.add_argument("--batch", type=positive_int, nargs="+", metavar="B",
-                   help="batch size(s) (default: the problem's; 65536 for the compass "
-                        "walker, 4096 for multi-surface-ball)")
+                   help=f"one or more problems with a benchmark plan: {', '.join(benched)} "
+                        f"(default {', '.join(default_bench_systems())})")
+    p.add_argument("--batch", "--batches", dest="batch", type=positive_int, nargs="+",
+                   metavar="B", help="batch size(s) (default: the problem's)")
     p.add_argument("--devices", type=positive_int, default=1,
                    help="JAX devices to split each batch over (on a CPU one per core; "
                         "XLA_FLAGS=--xla_force_host_platform_device_count=D is set for you)")
     p.add_argument("--repeats", type=positive_int, default=3,
                    help="timed runs per batch (median)")
     p.add_argument("--episodes", type=positive_int,
-                   help="episodes per timed JAX run (the NumPy runs learn as many); "
-                        "compass-contact, four-link, seven-link: decisions per run")
+                   help="episodes per timed JAX run (the NumPy runs learn as many; default: "
+                        "the problem's); a time-stepped benchmark: the decisions or steps "
+                        "per run")
     p.add_argument("--scipy-episodes", type=positive_int,
-                   help="episodes of the scipy baseline (compass-walker, cubic)")
+                   help=f"episodes of the scipy baseline ({', '.join(with_scipy) or 'none'})")
     p.add_argument("--no-baselines", action="store_true", help="measure the JAX engine only")
-    p.add_argument("--slope", type=finite_float, default=None,
-                   help="compass-walker slope (rad; default 0.009)")
-    p.add_argument("--interval", type=positive_float, default=None,
-                   help="compass-walker decision interval (τ; default 0.3132 = 0.1 s)")
-    p.add_argument("--substeps", type=positive_int, default=None,
-                   help="compass-walker RK4 substeps per decision (default 4)")
     p.add_argument("--horizon", type=horizon_int,
-                   help="decisions per episode (default 10 / 20; multi-surface-ball: 1)")
-    p.add_argument("--flight", type=flight_name, choices=FLIGHTS, default=None,
-                   help="multi-surface-ball flights, on both sides: the hybrid integrator "
-                        "(default, as connect) or the exact apex map, closed-form (times the "
-                        "M-table logic alone; closed_form is accepted too)")
-    p.add_argument("--sweeps", type=positive_int, default=None,
-                   help="two-carts: Gauss-Seidel sweeps per Moreau step (default 50); "
-                        "--episodes is then the steps per run (default 1000)")
+                   help="decisions per episode (default: the problem's)")
+    for name, (option, users) in plan_cli_options().items():
+        kwargs = {**option.kwargs, "default": None, "dest": name}
+        own = option.kwargs.get("help")
+        kwargs["help"] = f"{', '.join(users)}: {own}" if own else ", ".join(users)
+        p.add_argument(*option.flags, **kwargs)
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=cmd_bench)
 
 
-#: The bench options a problem declares in ``BenchPlan.options``.
-PLAN_OPTIONS = ("slope", "interval", "substeps", "flight", "sweeps")
-
-
 def _users(option: str) -> list[str]:
     """The benchmarked problems that use ``option`` (a plan option, or scipy_episodes)."""
-    from jaxbasin.problems.bench import bench_plan, bench_systems
+    from jaxbasin.problems.bench import bench_plan, bench_systems, plan_option_names
 
     if option == "scipy_episodes":
         return [n for n in bench_systems() if bench_plan(n).scipy is not None]
-    return [n for n in bench_systems() if option in bench_plan(n).options]
+    return [n for n in bench_systems() if option in plan_option_names(bench_plan(n))]
 
 
 def check_bench_args(args) -> list[str]:
     """The systems to benchmark, after refusing options none of them uses and sizes this
     machine cannot hold (ValueError naming the option)."""
-    from jaxbasin.problems.bench import bench_plan
+    from jaxbasin.problems.bench import bench_plan, default_bench_systems
     from jaxbasin.problems.checks import INT32_MAX, SLOT_BYTES, check_bytes
 
-    systems = args.systems or ["compass-walker"]
+    systems = args.systems or default_bench_systems()
     for name in systems:
         bench_plan(name)  # the error naming the benchmarked problems
-    for option in (*PLAN_OPTIONS, "scipy_episodes"):
+    for option in (*plan_cli_options(), "scipy_episodes"):
         users = _users(option)
         if getattr(args, option) is not None and not set(users) & set(systems):
             raise ValueError(f"--{option.replace('_', '-')}: only {' and '.join(users)} "
@@ -96,8 +101,8 @@ def check_bench_args(args) -> list[str]:
                          "one of them")
     for name in systems:
         if args.devices > 1 and bench_plan(name).runner is not None:
-            raise ValueError(f"--devices {args.devices}: {name}'s M-table learner runs on "
-                             "one device")
+            raise ValueError(f"--devices {args.devices}: {name}'s benchmark runs on one "
+                             "device")
     for b in args.batch or ():
         if args.episodes is not None and args.episodes + b > INT32_MAX or b > INT32_MAX // 2:
             raise ValueError(f"--batch {b}: the engine numbers episodes in int32; batch and "
@@ -112,26 +117,29 @@ def check_bench_args(args) -> list[str]:
     return systems
 
 
+def plan_options_given(args, plan) -> dict:
+    """The options of ``plan`` given on the command line (keyword -> value)."""
+    from jaxbasin.problems.bench import plan_option_names
+
+    return {k: getattr(args, k) for k in plan_option_names(plan)
+            if getattr(args, k, None) is not None}
+
+
 def cmd_bench(args) -> int:
-    from jaxbasin.problems.bench import bench_system, check_devices
+    from jaxbasin.problems.bench import bench_plan, bench_system, check_devices
 
     systems = check_bench_args(args)
     check_devices(args.devices)  # refuse before any measurement
-    from jaxbasin.problems.bench import bench_plan
-
     records = []
     for name in systems:
-        options = {k: getattr(args, k) for k in PLAN_OPTIONS
-                   if getattr(args, k) is not None and k in bench_plan(name).options}
-        if "flight" in options:
-            options["flight"] = options["flight"].replace("-", "_")
         rec = bench_system(name, batches=args.batch, devices=args.devices,
                            repeats=args.repeats, episodes=args.episodes,
                            scipy_episodes=args.scipy_episodes,
-                           baselines=not args.no_baselines, horizon=args.horizon, **options)
+                           baselines=not args.no_baselines, horizon=args.horizon,
+                           **plan_options_given(args, bench_plan(name)))
         records.append(rec)
         if not args.json:
-            _print_record(rec)
+            print_record(rec)
     if args.json:
         print(dumps(records))
     return 0
@@ -141,19 +149,15 @@ def _fmt(v, digits=0) -> str:
     return "-" if v is None else f"{v:,.{digits}f}"
 
 
-def _print_record(rec: dict) -> None:
-    if "subtask" in rec:  # an M-table benchmark (bench_mtable)
-        _print_mtable_record(rec)
-        return
-    if rec.get("kind") == "timestepping":
-        _print_timestepping_record(rec)
-        return
-    if rec.get("kind") == "walker":
-        _print_walker_record(rec)
-        return
+def _ratios(rec: dict, digits: int = 2) -> str:
+    return ", ".join(f"{k} {v:,.{digits}f}x" for k, v in rec["ratios"].items())
+
+
+def print_episodes_record(rec: dict) -> None:
+    """The Q engine's record (``bench_system``): per batch JAX and NumPy episodes/s."""
     print(f"{rec['system']}: horizon {rec['horizon']}, {rec['substeps']} substeps of "
           f"{rec['interval'] / rec['substeps']:.4g}, {rec['devices']} device(s), "
-          f"{rec['machine']['cpus']} CPUs")
+          f"{rec['machine']['cores']} CPUs")
     print(f"  {'batch':>8} {'JAX ep/s':>12} {'substeps/s':>14} {'compile s':>9} "
           f"{'NumPy ep/s':>12} {'NumPy full':>12} {'peak RSS +MiB':>13}")
     for r in rec["per_batch"]:
@@ -163,39 +167,42 @@ def _print_record(rec: dict) -> None:
               f"{r['substeps_per_s']:>14.3g} {r['compile_seconds']:>9.1f} {_fmt(npv):>12} "
               f"{_fmt(npf):>12} {r['peak_rss_delta_mib']:>13.0f}")
     sc = rec["baselines"]["scipy_per_episode"]
-    print(f"  scipy per episode: {_fmt(sc, 1)} episodes/s; ratios: " + ", ".join(
-        f"{k} {v:,.1f}x" for k, v in rec["ratios"].items()))
+    print(f"  scipy per episode: {_fmt(sc, 1)} episodes/s; ratios: {_ratios(rec, 1)}")
 
 
-def _print_mtable_record(rec: dict) -> None:
+def print_mtable_record(rec: dict) -> None:
+    """An M-table learner's record: per batch JAX and NumPy bitset episodes/s."""
     print(f"{rec['system']}: M-table subtask M{rec['subtask']}, {rec['grid']} height cells, "
           f"horizon {rec['horizon']}, {rec['transition']} flights (dt {rec['dt']:g}), "
-          f"{rec['machine']['cpus']} CPUs")
+          f"{rec['machine']['cores']} CPUs")
     print(f"  {'batch':>8} {'episodes':>9} {'JAX ep/s':>12} {'compile s':>9} "
           f"{'NumPy ep/s':>12} {'peak RSS +MiB':>13}")
     for r in rec["per_batch"]:
         npb = (r.get("numpy_bitset") or {}).get("episodes_per_s")
         print(f"  {r['batch']:>8} {r['episodes_per_run']:>9} {_fmt(r['episodes_per_s']):>12} "
               f"{r['compile_seconds']:>9.1f} {_fmt(npb):>12} {r['peak_rss_delta_mib']:>13.0f}")
-    print("  ratios: " + (", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items())
-                          or "-"))
+    print("  ratios: " + (_ratios(rec) or "-"))
 
 
-def _print_timestepping_record(rec: dict) -> None:
-    print(f"{rec['system']}: Moreau time-stepper, {rec['steps']} steps of 1 ms, "
-          f"{rec['sweeps']} sweeps per step, {rec['machine']['cpus']} CPUs "
+def print_timestepping_record(rec: dict) -> None:
+    """A time-stepper's record: per batch JAX and NumPy twin instance-steps/s."""
+    step = f" of {rec['dt'] * 1e3:g} ms" if rec.get("dt") is not None else ""
+    print(f"{rec['system']}: Moreau time-stepper, {rec['steps']} steps{step}, "
+          f"{rec['sweeps']} sweeps per step, {rec['machine']['cores']} CPUs "
           "(instance-steps/s)")
     print(f"  {'batch':>8} {'JAX /s':>12} {'NumPy /s':>12} {'compile s':>9} {'ratio':>7}")
     for r in rec["per_batch"]:
         print(f"  {r['batch']:>8} {r['jax_instance_steps_per_s']:>12.3g} "
               f"{r['numpy_instance_steps_per_s']:>12.3g} {r['jax_compile_s']:>9.1f} "
               f"{r['median_ratio']:>7.2f}")
-    print("  ratios: " + ", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items()))
+    print("  ratios: " + _ratios(rec))
 
 
-def _print_walker_record(rec: dict) -> None:
+def print_decision_record(rec: dict) -> None:
+    """A time-stepped decision task's record (``decision_record``): per batch JAX
+    decisions/s and instance-steps/s, with a NumPy twin's where the problem has one."""
     print(f"{rec['system']}: {rec['decisions']} decisions of {rec['steps_per_decision']} "
-          f"Moreau steps, {rec['sweeps']} sweeps per step, {rec['machine']['cpus']} CPUs "
+          f"Moreau steps, {rec['sweeps']} sweeps per step, {rec['machine']['cores']} CPUs "
           "(decisions/s; instance-steps/s)")
     print(f"  {'batch':>8} {'JAX dec/s':>10} {'JAX steps/s':>12} {'compile s':>9} "
           f"{'NumPy dec/s':>11} {'ratio':>7}  pairs")
@@ -207,4 +214,14 @@ def _print_walker_record(rec: dict) -> None:
               f"{_fmt(npd):>11} {'-' if ratio is None else f'{ratio:.2f}':>7}  "
               f"{r.get('paired_ratios', '')}")
     if rec["ratios"]:
-        print("  ratios: " + ", ".join(f"{k} {v:,.2f}x" for k, v in rec["ratios"].items()))
+        print("  ratios: " + _ratios(rec))
+
+
+#: The text output of a record, by its ``kind``.
+PRINTERS = {"episodes": print_episodes_record, "mtable": print_mtable_record,
+            "timestepping": print_timestepping_record, "decisions": print_decision_record}
+
+
+def print_record(rec: dict) -> None:
+    """Print ``rec`` as text by its ``kind`` (``PRINTERS``; no kind: the Q engine's)."""
+    PRINTERS.get(rec.get("kind", "episodes"), print_episodes_record)(rec)

@@ -1,16 +1,22 @@
 """Command line: a thin layer over the public API (everything here is callable from Python).
 
-    jaxbasin systems            the systems with their parameters and defaults
-    jaxbasin learn SYSTEM       learn a basin (gridworld, cubic, compass-walker) and compare it
-                                with the reference; Ctrl-C and --resume continue a run
-    jaxbasin sweep SYSTEM       the same on several grids: agreement against cell size
-    jaxbasin bench [SYSTEM ...] learning episodes/s vs NumPy and scipy baselines
-    jaxbasin connect --sequence 2,3,1,2 --cyclic
-                                check a sequence of multi-surface-ball subtasks with M-tables
-    jaxbasin simulate SYSTEM    time-stepped runs: two-carts, compass-contact, four-link,
-                                seven-link (trajectory.npz and figures)
-    jaxbasin gait compass-walker|compass-contact
-                                the passive period-one gait and its step map's eigenvalues
+    jaxbasin systems                 the systems, the commands each offers, their parameters
+    jaxbasin learn SYSTEM            learn a basin by batched Q-learning and compare it with
+                                     the reference; Ctrl-C and --resume continue a run
+    jaxbasin sweep SYSTEM            the same on several grids: agreement against cell size
+    jaxbasin bench [SYSTEM ...]      throughput against the NumPy and scipy twins, same run
+    jaxbasin simulate SYSTEM         a time-stepped run (trajectory.npz, settings, figures)
+    jaxbasin gait SYSTEM             a walker's passive period-one gait and its eigenvalues
+    jaxbasin transitions SYSTEM      sample the transition table of every cell and action
+    jaxbasin basin --from DIR        optimistic and pessimistic basins of a stored table
+    jaxbasin connect SYSTEM          check a sequence of subtasks with M-tables (§6.2)
+    jaxbasin balance SYSTEM          balance as contact modes: subtasks, queries, evidence
+    jaxbasin reproduce [SYSTEM ...]  every thesis experiment, one report
+
+Each command offers the systems whose ``Problem`` has its plan (``jaxbasin systems`` prints
+the table; docs/architecture.md); ``--problems FILE|DIR`` adds systems from outside the
+package. One module per command: ``jaxbasin.cli.<command>``; ``jaxbasin.cli.plans`` builds
+them from the plans.
 """
 
 from __future__ import annotations
@@ -47,16 +53,19 @@ from jaxbasin.problems.checks import (
     seed_int,
     warn,
 )
+from jaxbasin.problems.problem import PLAN_COMMANDS
 
 
 def systems_table() -> list[dict]:
-    """One row per system: name, description, default parameters, state layout, actions."""
+    """One row per system: name, description, the commands its plans offer
+    (``Problem.plan``), default parameters, state layout, actions."""
     rows = []
     for problem in registry.problems():
         system = problem.system()
         rows.append({
             "system": problem.name,
             "description": problem.description,
+            "commands": [c for c in PLAN_COMMANDS if problem.plan(c) is not None],
             "learned_by": {"q": "jaxbasin learn", "m": "jaxbasin connect",
                            "simulate": "-"}[problem.engine],
             "state": list(system.state_names),
@@ -76,11 +85,27 @@ def _format_value(v) -> str:
     return str(v)
 
 
+def commands_matrix(rows: list[dict]) -> str:
+    """The systems x commands table: ``x`` where the system's problem has the command's
+    plan."""
+    width = max(len(r["system"]) for r in rows)
+    head = " " * width + "  " + "  ".join(PLAN_COMMANDS)
+    lines = [head]
+    for r in rows:
+        cells = "  ".join(("x" if c in r["commands"] else ".").center(len(c))
+                          for c in PLAN_COMMANDS)
+        lines.append(f"{r['system']:<{width}}  {cells}".rstrip())
+    return "\n".join(lines)
+
+
 def cmd_systems(args) -> int:
     rows = systems_table()
     if args.json:
         print(json.dumps(rows, indent=2, default=str))
         return 0
+    print("Commands each system offers (x: its problem has the command's plan):\n")
+    print(commands_matrix(rows))
+    print()
     for row in rows:
         print(f"{row['system']}: {row['description']}")
         print(f"  state ({', '.join(row['state'])}), {row['actions']} action(s)")
@@ -99,8 +124,9 @@ def _check_learn_options(args) -> tuple[int, ...] | None:
     if args.resume and args.force:
         raise ValueError("--resume continues the checkpoint and --force deletes it: give one")
     if args.no_extras and problem.extras is None:
-        raise ValueError(f"--no-extras (--no-pd): {args.system} has no extra analyses to skip (the "
-                         "actuated compass walker's PD comparison is one)")
+        with_extras = [p.name for p in registry.problems() if p.extras is not None]
+        raise ValueError(f"--no-extras (--no-pd): {args.system} has no extra analyses to skip "
+                         f"(problems with extra analyses: {', '.join(with_extras) or 'none'})")
     if args.passive and "passive" not in problem.variants:
         problem.make_setup(passive=True)  # the error naming the problems with a variant
     counts = problem.parse_grid(args.grid)
@@ -424,10 +450,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=positive_int,
                    help=f"episodes per vmapped batch (a warning below {MIN_ROUNDS} rounds, "
                         "i.e. batch above episodes / 16)")
-    p.add_argument("--grid", help="'thesis' or cells per axis, e.g. 48,48,34,34")
+    p.add_argument("--grid", help="a named grid of the problem (e.g. 'thesis') or cells per "
+                                  "axis, e.g. 48,48,34,34")
     p.add_argument("--passive", action="store_true", help="no control (one action: 0)")
     p.add_argument("--horizon", type=horizon_int,
-                   help="decisions per episode (default 10 / 20)")
+                   help="decisions per episode (default: the problem's)")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="integer in [0, 2^63) fixing the initial tables and every episode "
                         "(default 0)")
@@ -439,8 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="delete a checkpoint in --out and start afresh (without --resume or "
                         "--force a run into a folder holding one stops)")
     p.add_argument("--no-extras", "--no-pd", dest="no_extras", action="store_true",
-                   help="skip the problem's extra analyses (the compass walker's PD "
-                        "comparison, Fig. 5.8)")
+                   help="skip the problem's extra analyses (Problem.extras; problems with "
+                        "some: "
+                        f"{', '.join(p.name for p in registry.problems() if p.extras) or 'none'})")
     p.add_argument("--devices", type=positive_int, default=None,
                    help="split the slots across D devices (CPU: one per core; default 1, or "
                         "every device of every process with --num-processes)")
@@ -453,14 +481,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("sweep", help="learn on several grids: does the basin converge?")
-    p.add_argument("system", help="a problem with a sweep plan (cubic, compass-walker, ...)")
+    swept = registry.with_plan("sweep")
+    p.add_argument("system", help="a problem with a sweep plan: "
+                                  f"{', '.join(q.name for q in swept)}")
     p.add_argument("--grids", default=None,
-                   help="cells on the first axis per run (default: the problem's, cubic "
-                        "12,24,48,96; the compass walker's stops at 48: 96 needs a 3.3 GB "
-                        "table, 13 GB of memory and about 12 minutes on 2 cores)")
+                   help="cells on the first axis per run (default: the problem's: " + "; ".join(
+                       f"{q.name} {','.join(map(str, q.sweep.grids))}" for q in swept) +
+                        "; larger grids need more memory, checked before the first run)")
     p.add_argument("--episodes-per-cell", type=positive_int, default=None,
-                   help="episodes per cell of the start region (default: the problem's, "
-                        "200 cubic, 1000 walker)")
+                   help="episodes per cell of the start region (default: the problem's: " +
+                        ", ".join(f"{q.name} {q.sweep.episodes_per_cell}" for q in swept) +
+                        ")")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="integer in [0, 2^63), the same for every grid (default 0)")
     p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM)")

@@ -1,15 +1,18 @@
 """``jaxbasin reproduce``: every experiment of the thesis the library implements, with one
 report (``jaxbasin.problems.reproduce``, ``jaxbasin.problems.report``).
 
-    jaxbasin reproduce [--quick] [--only KEY,KEY] [--out runs/reproduce] [--jobs N] [--list]
+    jaxbasin reproduce [SYSTEM ...] [--quick] [--only KEY,KEY] [--out runs/reproduce]
+                       [--jobs N] [--list]
 
-Writes ``DIR/<key>/`` per experiment (its arrays, ``summary.json`` or ``sweep.json``, PNGs),
-``DIR/report.md``, ``DIR/report.html`` (self-contained: figures embedded) and
-``DIR/reproduce.json`` (every experiment's settings and numbers). One progress line per
-experiment on stderr. Two experiments run at once by default (``--jobs``), each in its own
-process: compiling, most of a quick run, uses one core. Exit status 0 if every experiment
-ran (whatever its comparisons say), 1 if one failed, 130 if interrupted (the report then
-covers the finished ones).
+The experiments are the entries the systems' problems declare (``Problem.reproductions``),
+in the problems' order; ``SYSTEM ...`` keeps those of the systems named, ``--only`` those
+of the keys named. Writes ``DIR/<key>/`` per experiment (its arrays, ``summary.json`` or
+``sweep.json``, PNGs), ``DIR/report.md``, ``DIR/report.html`` (self-contained: figures
+embedded) and ``DIR/reproduce.json`` (every experiment's settings and numbers). One
+progress line per experiment on stderr. Two experiments run at once by default
+(``--jobs``), each in its own process: compiling, most of a quick run, uses one core. Exit
+status 0 if every experiment ran (whatever its comparisons say), 1 if one failed, 130 if
+interrupted (the report then covers the finished ones).
 Wire it into the main parser with ``add_reproduce_parser(subparsers)``.
 """
 
@@ -30,6 +33,9 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "reproduce", help="run every thesis experiment the library implements and write "
                           "report.md / report.html")
+    p.add_argument("systems", nargs="*", metavar="SYSTEM",
+                   help="run only the experiments of these systems (default: all; --list "
+                        "names each experiment's system)")
     p.add_argument("--quick", action="store_true",
                    help="smaller sizes (each experiment's report says which): under 3 "
                         "minutes on 2 cores; default: the thesis's sizes")
@@ -40,7 +46,8 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
                    help="experiments run at once, each in its own process (default: 2 on "
                         "a machine with 2 or more cores, else 1)")
     p.add_argument("--list", action="store_true",
-                   help="list the experiments (key, figures, full-size command) and exit")
+                   help="list the experiments (key, system, figures, full-size command) and "
+                        "exit")
     p.set_defaults(func=cmd_reproduce)
     return p
 
@@ -70,13 +77,15 @@ def cmd_reproduce(args) -> int:
 
     from jaxbasin.problems.checks import prepare_out
     from jaxbasin.problems.report import write_report
-    from jaxbasin.problems.reproduce import reproduce, reproductions
+    from jaxbasin.problems.reproduce import owned_reproductions, reproduce, reproductions
 
     only = None if args.only is None else args.only.split(",")
-    entries = reproductions(only)  # ValueError naming the known keys
+    systems = args.systems or None
+    entries = reproductions(only, systems)  # ValueError naming the systems or the known keys
     if args.list:
+        owner = {e.key: name for name, e in owned_reproductions(systems)}
         for e in entries:
-            print(f"{e.key:<16} {e.figure:<22} {e.command}")
+            print(f"{e.key:<16} {owner[e.key]:<18} {e.figure:<22} {e.command}")
         return 0
     matplotlib.use("Agg")  # files only; the library never picks a backend at import
     out = prepare_out(args.out)
@@ -85,8 +94,10 @@ def cmd_reproduce(args) -> int:
     print(f"jaxbasin reproduce: {len(entries)} experiment(s) at {mode} into {out}/",
           file=sys.stderr, flush=True)
     jobs = args.jobs or min(2, os.cpu_count() or 1)
-    record = reproduce(out, quick=args.quick, only=only, on_event=progress, jobs=jobs)
-    command = ["jaxbasin reproduce"] + (["--quick"] if args.quick else []) + \
+    record = reproduce(out, quick=args.quick, only=only, on_event=progress, jobs=jobs,
+                       systems=systems)
+    command = ["jaxbasin reproduce"] + list(args.systems) + \
+        (["--quick"] if args.quick else []) + \
         ([f"--only {args.only}"] if args.only else []) + [f"--out {args.out}"]
     record["command_line"] = " ".join(command)
     paths = write_report(record, out)

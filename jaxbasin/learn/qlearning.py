@@ -60,6 +60,7 @@ from jaxbasin.learn.updates import (
     empty_tally,
     rewards_for,
 )
+from jaxbasin.tasks.contract import check_task
 
 
 def init_tables(key, cfg: QConfig, n_cells: int, n_actions: int):
@@ -233,6 +234,7 @@ def learn(task, cfg: QConfig, episodes: int, seed: int = 0, state: LearnState | 
     """
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    check_task(task)  # the contract at the engine's boundary, as the M engine does
     key_init, seed32 = run_keys(seed)
     sharding = batch_sharding(devices)
     if cfg.batch % devices:

@@ -55,15 +55,6 @@ def start_uniforms(seed, episode, horizon: int, n_uniforms: int):
                           2 * horizon + jnp.arange(n_uniforms)[None, :])
 
 
-def episode_randomness(seed, episode_id, n_uniforms: int, horizon: int, n_actions: int):
-    """One episode's random numbers, for oracles that replay it: start uniforms
-    (n_uniforms,), exploration uniforms (horizon,), random actions (horizon,) when every
-    action is allowed."""
-    t = jnp.arange(horizon)
-    explore = explore_uniform(seed, episode_id, t)
-    action = uniform_action(action_uniform(seed, episode_id, t, horizon), n_actions)
-    start = stream_uniform(seed, episode_id, 2 * horizon + jnp.arange(n_uniforms))
-    return start, explore, action
 
 
 def uniform_action(u, n_actions: int):

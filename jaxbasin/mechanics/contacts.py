@@ -88,9 +88,6 @@ def normal_prox_update(impulse_n, xi_n, r):
     return prox_nonnegative(impulse_n - r * xi_n)
 
 
-def tangent_prox_update(impulse_t, xi_t, r, impulse_n, friction):
-    """One fixed-point update of eq. 2.30: ``Λ_T <- prox_{[-μΛ_N, μΛ_N]}(Λ_T - r ξ_T)``."""
-    return prox_interval(impulse_t - r * xi_t, friction * impulse_n)
 
 
 def coulomb_contact_solve(g_nn, g_nt, g_tt, c_n, c_t, friction):

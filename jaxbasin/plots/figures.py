@@ -18,8 +18,8 @@ from matplotlib import patheffects
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-#: Cells never credited (max_a Q <= eps) and the gridworld's goal: outside every colormap
-#: used for values (viridis).
+#: Cells never credited (max_a Q <= eps) and goal cells (e.g. the gridworld's): outside every
+#: colormap used for values (viridis).
 NEVER_CREDITED = "0.75"
 GOAL_COLOUR = "white"
 #: Basin masks drawn as a filled region: outside, inside.

@@ -80,7 +80,7 @@ def plot_gap(panels, title: str = "") -> Figure:
     return fig
 
 
-def save(fig: Figure, path) -> Path:
+def save_figure_to(fig: Figure, path) -> Path:
     """Write ``fig`` to ``path`` (PNG, 130 dpi); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

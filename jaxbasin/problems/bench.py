@@ -1,22 +1,24 @@
-"""Throughput benchmarks of the batched learner, with baselines measured in the same run.
+"""The benchmark harness: learning throughput of the batched engine, with the problem's
+baselines measured in the same run; every problem is measured through its ``BenchPlan``.
 
 ``bench_system(name, batches=(...))`` measures, per batch size, how many learning episodes
 per second the JAX engine runs (simulation and table update together: ``jaxbasin.learn``'s
-``learn`` on the experiment's own setup, fresh tables each run, compile time excluded and
-reported separately, the median of ``repeats`` runs after a warm-up run). Beside it, in the
-same process and on the same problem (dynamics, decision interval, substeps, horizon, grid,
-reward rule), the baselines of ``jaxbasin.baselines``:
+``learn`` on the problem's benchmark setup, fresh tables each run, compile time excluded
+and reported separately, the median of ``repeats`` runs after a warm-up run). Beside it, in
+the same process and on the same problem (dynamics, decision interval, substeps, horizon,
+grid, reward rule), the plan's baselines (``jaxbasin.baselines`` with the system's twins):
 
-- ``numpy_vectorized``: hand-vectorized NumPy over the batch, finished episodes dropped from
-  the arrays (``numpy_vectorized_full_horizon``: the same without dropping, i.e. the work
-  the vmapped engine does);
-- ``scipy_per_episode``: one episode at a time, ``solve_ivp`` per decision (the thesis's way).
+- ``numpy_vectorized`` (the plan's ``numpy``): hand-vectorized NumPy over the batch,
+  finished episodes dropped from the arrays (``numpy_vectorized_full_horizon``: the same
+  without dropping, i.e. the work the vmapped engine does);
+- ``scipy_per_episode`` (the plan's ``scipy``): one episode at a time, ``solve_ivp`` per
+  decision (the thesis's way).
 
-``multi-surface-ball`` benchmarks the M-table learner instead (``jaxbasin.learn.mtable``):
-``learn_mtable`` on subtask M2->3 of ``jaxbasin connect``'s defaults (256 height cells,
-16384 episodes in batches of 4096, hybrid-integrator flights, horizon 1), against
-``numpy_mtable`` of ``jaxbasin.systems.multi_surface_ball.numpy_twin`` (``numpy_bitset``: NumPy over the batch,
-packed uint32 bitsets OR-ed in with ``np.bitwise_or.at``), both from empty tables.
+A plan with a ``runner`` measures itself instead (e.g. the multi-surface ball's M-table
+learner, ``jaxbasin/systems/multi_surface_ball/bench.py``); ``decision_record`` is the
+record of the time-stepped decision benchmarks among them (decisions per second of a
+vmapped task step, with or without a NumPy twin), ``check_one_device_no_horizon`` their
+common refusal.
 
 Figures reported per batch:
 
@@ -40,7 +42,7 @@ a CPU the process must start with ``XLA_FLAGS=--xla_force_host_platform_device_c
 Example::
 
     from jaxbasin.problems.bench import bench_system
-    rec = bench_system("compass-walker", batches=(16384, 65536))
+    rec = bench_system("compass-walker", batches=(16384, 65536))  # any benchmarked problem
     print(rec["episodes_per_s"], rec["baselines"])
 """
 
@@ -73,15 +75,39 @@ def bench_plan(name: str):
     return problem.bench
 
 
+def default_bench_systems() -> list[str]:
+    """What ``jaxbasin bench`` measures when given no system: the problems whose plan says
+    ``default`` (all benchmarked problems if none does), in registry order."""
+    marked = [p.name for p in registry.problems() if p.bench is not None and p.bench.default]
+    return marked or bench_systems()
+
+
+def option_name(option) -> str:
+    """The keyword of a plan option: a bare name, or an ``Option``'s ``dest`` (default: its
+    first long flag without the dashes, '-' as '_', as argparse names it)."""
+    if isinstance(option, str):
+        return option
+    if "dest" in option.kwargs:
+        return option.kwargs["dest"]
+    flag = next((f for f in option.flags if f.startswith("--")), option.flags[0])
+    return flag.lstrip("-").replace("-", "_")
+
+
+def plan_option_names(plan) -> tuple[str, ...]:
+    """The keywords of a ``BenchPlan``'s options (``option_name``)."""
+    return tuple(option_name(o) for o in plan.options)
+
+
 def bench_setup(name: str, batch: int, horizon: int | None = None, **options):
     """The experiment setup benchmarked for ``name`` at ``batch``: the one ``jaxbasin learn``
-    runs, with the problem's bench options (the compass walker's slope, interval (τ) and
-    substeps) as given; None or absent: the problem's defaults."""
+    runs, with the problem's bench options (``BenchPlan.options``, e.g. the compass walker's
+    slope, interval (τ) and substeps) as given; None or absent: the problem's defaults."""
     plan = bench_plan(name)
-    unknown = sorted(k for k, v in options.items() if v is not None and k not in plan.options)
+    names = plan_option_names(plan)
+    unknown = sorted(k for k, v in options.items() if v is not None and k not in names)
     if unknown:
         raise ValueError(f"{name} takes no bench option {', '.join(unknown)} (it takes: "
-                         f"{', '.join(plan.options) or 'none'})")
+                         f"{', '.join(names) or 'none'})")
     return plan.setup(batch, horizon, **{k: v for k, v in options.items() if v is not None})
 
 
@@ -178,18 +204,23 @@ def check_one_device_no_horizon(name: str, kind: str, devices: int, horizon, uni
                          f"the {unit} per run)")
 
 
-def walker_record(name: str, per_batch: list, decisions: int) -> dict:
-    """The record of a time-stepped walker's benchmark from its per-batch measurements
-    (each with ``jax_decisions_per_s``, ``jax_instance_steps_per_s``, ``batch``,
+#: ``kind`` of the records of ``bench_system`` (the Q engine) and of ``decision_record``.
+EPISODES_KIND, DECISIONS_KIND = "episodes", "decisions"
+
+
+def decision_record(name: str, per_batch: list, decisions: int) -> dict:
+    """The record of a time-stepped decision benchmark (a vmapped task step, e.g. of a
+    walker with contacts) from its per-batch measurements (each with
+    ``jax_decisions_per_s``, ``jax_instance_steps_per_s``, ``batch``,
     ``steps_per_decision``, ``sweeps`` and, with a NumPy twin, ``numpy_decisions_per_s`` and
-    ``median_ratio``): keys ``system``, ``kind`` ('walker'), ``decisions_per_s``,
+    ``median_ratio``): keys ``system``, ``kind`` (``DECISIONS_KIND``), ``decisions_per_s``,
     ``instance_steps_per_s``, ``baselines`` ({'numpy_twin'} decisions/s or {}), ``ratios``,
     ``batch``, ``decisions``, ``steps_per_decision``, ``sweeps``, ``per_batch``,
     ``machine`` (the fastest batch's figures)."""
     best = max(per_batch, key=lambda r: r["jax_decisions_per_s"])
     twin = best.get("numpy_decisions_per_s")
     return {
-        "system": name, "kind": "walker",
+        "system": name, "kind": DECISIONS_KIND,
         "decisions_per_s": best["jax_decisions_per_s"],
         "instance_steps_per_s": best["jax_instance_steps_per_s"],
         "baselines": {"numpy_twin": twin} if twin else {},
@@ -226,9 +257,8 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     """Benchmark one problem: JAX learning throughput per batch, baselines in the same run.
 
     Args:
-      name: a problem with a ``BenchPlan`` (``bench_systems()``: the compass walker, cubic
-        and gridworld (no baselines) with Q-learning; the multi-surface ball with M-tables,
-        ``bench_mtable``, NumPy baseline only).
+      name: a problem with a ``BenchPlan`` (``bench_systems()``); a plan with a ``runner``
+        (e.g. an M-table or time-stepped benchmark) returns the runner's record.
       batches: batch sizes (default the plan's), measured in ascending order.
       devices: JAX devices each batch is split over (see module docstring).
       repeats: timed runs per batch (median reported), after one warm-up run.
@@ -237,11 +267,11 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
       baselines: measure the baselines (NumPy per batch, scipy once).
       full_horizon_baseline: also NumPy without dropping finished episodes.
       horizon: decisions per episode (default the problem's).
-      options: the plan's own options (``BenchPlan.options``): the compass walker's slope,
-        interval (τ) and substeps; the multi-surface ball's flight ('integrator' or
-        'closed_form', both sides).
+      options: the plan's own options (``BenchPlan.options``, e.g. the compass walker's
+        slope, interval (τ) and substeps), None: the plan's default.
 
-    Returns a dict: ``system``, ``episodes_per_s`` and ``batch`` of the fastest batch,
+    Returns a dict: ``system``, ``kind`` (``EPISODES_KIND``; a runner's record has its
+    own), ``episodes_per_s`` and ``batch`` of the fastest batch,
     ``baselines`` ({'scipy_per_episode', 'numpy_vectorized'} episodes/s, NumPy at that
     batch), ``ratios``, ``devices``, ``slope``, ``interval``, ``substeps``, ``horizon``,
     ``per_batch`` (all figures per batch), ``baseline_details`` and ``machine``.
@@ -295,6 +325,7 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
     slope = getattr(system, "slope", None)
     return {
         "system": name,
+        "kind": EPISODES_KIND,
         "episodes_per_s": best["episodes_per_s"],
         "baselines": base,
         "ratios": ratios,

@@ -103,11 +103,6 @@ def positive_float(text: str) -> float:
     return v
 
 
-def flight_name(text: str) -> str:
-    """'integrator' or 'closed-form' ('closed_form' is accepted too)."""
-    return str(text).strip().replace("_", "-")
-
-
 def check_seed(seed, option: str = "--seed") -> int:
     """``seed`` as an int in [0, 2^63), else ValueError naming ``option``."""
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:

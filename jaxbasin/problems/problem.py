@@ -78,13 +78,16 @@ class BenchPlan:
     setup(batch, horizon=None, **options): the benchmarked setup (options named in
     ``options``, e.g. the walker's slope); batches, episodes: defaults; baselines of the
     same problem, None for none: numpy(setup, episodes, seed=, compact=) (hand-vectorized
-    NumPy at the setup's batch, ``jaxbasin.baselines.numpy_q``) and scipy(setup, episodes,
-    seed=) (one episode at a time, ``jaxbasin.baselines.scipy_episodes``), each returning a
-    dict with ``episodes_per_s``, ``episodes``, ``seconds``, ``batch``, ``decisions``;
+    NumPy at the setup's batch: ``jaxbasin.baselines.numpy_q`` with the system's
+    ``NumpyTwin``) and scipy(setup, episodes, seed=) (one episode at a time:
+    ``jaxbasin.baselines.scipy_episodes`` with its ``ScipyTwin``), each returning a dict
+    with ``episodes_per_s``, ``episodes``, ``seconds``, ``batch``, ``decisions``;
     scipy_episodes: episodes of the scipy baseline; runner(batches, devices, repeats,
     episodes=, baselines=, horizon=, seed=, **options) -> record: a benchmark of its own
-    in place of the Q engine's (the multi-surface ball's M-tables, ``bench.bench_mtable``;
-    ``setup`` is then unused)."""
+    in place of the Q engine's (e.g. the multi-surface ball's M-tables; ``setup`` is then
+    unused); options: the plan's own options, each an ``Option`` (its command-line flag,
+    ``jaxbasin bench --slope``; the keyword is the flag's name, '-' as '_') or a bare
+    keyword (no flag); default: benchmarked when ``jaxbasin bench`` is given no system."""
 
     setup: Callable | None = None
     batches: tuple[int, ...] = (4096,)
@@ -92,8 +95,9 @@ class BenchPlan:
     numpy: Callable | None = None
     scipy: Callable | None = None
     scipy_episodes: int = 200
-    options: tuple[str, ...] = ()
+    options: tuple[Option | str, ...] = ()
     runner: Callable | None = None
+    default: bool = False
 
 
 @dataclass(frozen=True)
@@ -220,3 +224,15 @@ class Problem:
             self.check(options)
         kw = {k: v for k, v in options.items() if v is not None and v is not False}
         return self.setup(**kw)
+
+
+#: Bytes of a read-out point beyond its coordinates: its mask, value and cell index.
+READOUT_POINT_OVERHEAD = 16
+
+
+def readout_point_bytes(coordinates: int, copies: int, itemsize: int = 8) -> int:
+    """What one read-out point costs in memory, for ``Problem.footprint``: ``copies``
+    arrays of its ``coordinates`` values of ``itemsize`` bytes (float64 by default: the
+    slice state, the reference's mesh and their working copies) plus its mask, value and
+    cell index (``READOUT_POINT_OVERHEAD``)."""
+    return coordinates * itemsize * copies + READOUT_POINT_OVERHEAD

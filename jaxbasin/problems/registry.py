@@ -117,8 +117,12 @@ def loaded_problem_files() -> list[str]:
 
 
 def load_problem_files(paths) -> None:
-    """Import problem files (paths, or one string of paths separated by ``os.pathsep`` or
-    commas); each registers its problems. A file is loaded once per process."""
+    """Import problem files or system packages (paths, or one string of paths separated by
+    ``os.pathsep`` or commas); each registers its problems. A file is imported as a module
+    (its folder is on ``sys.path`` while it loads, so it can import a dynamics file next to
+    it); a folder holding ``__init__.py`` and ``problem.py`` -- a system package laid out as
+    ``jaxbasin/systems/<name>/``, whose modules import each other relatively -- is imported
+    as a package and its ``problem`` module run. Each path is loaded once per process."""
     if isinstance(paths, str):
         paths = [p for chunk in paths.split(os.pathsep) for p in chunk.split(",")]
     for raw in paths:
@@ -127,6 +131,10 @@ def load_problem_files(paths) -> None:
             continue
         path = Path(raw).expanduser().resolve()
         if str(path) in _LOADED_FILES:
+            continue
+        if path.is_dir():
+            _load_system_package(path, raw)
+            _LOADED_FILES.append(str(path))
             continue
         if not path.is_file():
             raise ValueError(f"problem file {raw} does not exist (--problems / {ENV_VAR})")
@@ -140,3 +148,18 @@ def load_problem_files(paths) -> None:
         finally:
             sys.path.remove(str(path.parent))
         _LOADED_FILES.append(str(path))
+
+
+def _load_system_package(path: Path, raw: str) -> None:
+    """Import the system package at ``path`` under a name of its own and run its
+    ``problem`` module (``load_problem_files``)."""
+    if not (path / "__init__.py").is_file() or not (path / "problem.py").is_file():
+        raise ValueError(f"--problems {raw}: a folder must be a system package holding "
+                         "__init__.py and problem.py (as jaxbasin/systems/<name>/)")
+    name = f"jaxbasin_system_{path.name}_{abs(hash(str(path))) % 10**8}"
+    spec = importlib.util.spec_from_file_location(
+        name, path / "__init__.py", submodule_search_locations=[str(path)])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[name] = package
+    spec.loader.exec_module(package)
+    importlib.import_module(f"{name}.problem")

@@ -2,10 +2,10 @@
 
 A ``Setup`` fixes everything a run needs: the decision task (``jaxbasin.tasks``), the
 learning configuration, the slice on which the basin is read and drawn, and the reference
-basin on that slice, computed from the system alone. Each problem file
-(``jaxbasin.systems.gridworld.problem``, ``.cubic``, ``.compass_walker``, ...) builds its
-setups; ``run_experiment`` learns and compares; ``jaxbasin.plots`` draws the result; the CLI
-and the notebooks call the same functions.
+basin on that slice, computed from the system alone. Each system's problem file (e.g.
+``jaxbasin.systems.cubic.problem``) builds its setups; ``run_experiment`` learns and
+compares; ``jaxbasin.plots`` draws the result; the CLI and the notebooks call the same
+functions.
 """
 
 from __future__ import annotations

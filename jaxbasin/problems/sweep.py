@@ -2,8 +2,8 @@
 §7.2, its first open question; docs/learning.md, "Discretization sweeps").
 
 For each grid size N the problem's experiment is rerun with the grid its ``SweepPlan`` gives
-for N cells on the first axis (compass walker: θ, φ: N; θ', φ': round(17 N / 24), kept odd
-so that 0 stays inside a cell as in the thesis grid; cubic: N × N), with a number of
+for N cells on the first axis (e.g. the compass walker's: θ, φ: N; θ', φ': round(17 N / 24),
+kept odd so that 0 stays inside a cell as in the thesis grid), with a number of
 episodes proportional to the cells of the start region (``episodes_per_cell`` per cell),
 and compared with the same reference.
 """

@@ -99,10 +99,38 @@ def _count(task, name: str, low: int) -> int:
     return int(v)
 
 
+def _signature(task, m_engine: bool):
+    """What the contract's verdict depends on: the task's tree structure (static fields
+    included) and its leaves' shapes and dtypes; None where a leaf has neither."""
+    leaves, treedef = jax.tree.flatten(task)
+    try:
+        return (treedef, m_engine, tuple((np.shape(x), np.result_type(x)) for x in leaves))
+    except TypeError:
+        return None
+
+
+_CHECKED: set = set()  # signatures of tasks that met the contract in this process
+
+
 def check_task(task, *, m_engine: bool = False) -> None:
     """Raise ``ValueError`` unless ``task`` meets the contract: counts, methods, and the
     shapes and dtypes its functions return on one state (traced abstractly, nothing runs).
-    ``m_engine``: also check ``n_goal`` and ``goal_cell``."""
+    ``m_engine``: also check ``n_goal`` and ``goal_cell``. A task of the same structure,
+    shapes and dtypes as one already checked is not traced again (the engines call this on
+    every run)."""
+    try:
+        key = _signature(task, m_engine)
+        hash(key)
+    except TypeError:
+        key = None
+    if key is not None and key in _CHECKED:
+        return
+    _check_task(task, m_engine)
+    if key is not None:
+        _CHECKED.add(key)
+
+
+def _check_task(task, m_engine: bool) -> None:
     name = type(task).__name__
     n_actions = _count(task, "n_actions", 1)
     _count(task, "n_cells", 1)

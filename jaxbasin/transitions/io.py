@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxbasin.transitions.reach import _Graph
+from jaxbasin.transitions.reach import ReverseIndex
 from jaxbasin.transitions.table import TransitionTable
 
 TABLE_FILE = "table.npz"
@@ -34,7 +34,7 @@ def save_table(folder, table: TransitionTable, settings: dict, readout: dict | N
     ``folder``; returns the folder."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    graph = _Graph(table)
+    graph = ReverseIndex(table)
     np.savez(folder / TABLE_FILE, indptr=table.indptr, keys=table.keys, counts=table.counts,
              rev_rows=graph.rows.astype(np.int32),
              sizes=np.asarray([table.n_cells, table.n_actions, table.n_goal, table.samples]))
@@ -56,7 +56,7 @@ def _jsonable(value):
     raise TypeError(f"not JSON-serializable: {type(value).__name__}")
 
 
-def load_table(folder) -> tuple[TransitionTable, dict, dict | None, _Graph]:
+def load_table(folder) -> tuple[TransitionTable, dict, dict | None, ReverseIndex]:
     """(table, settings, readout or None, query index) from a folder ``save_table`` wrote.
     ValueError naming the folder if it holds no table."""
     folder = Path(folder)
@@ -75,4 +75,4 @@ def load_table(folder) -> tuple[TransitionTable, dict, dict | None, _Graph]:
         with np.load(folder / READOUT_FILE) as z:
             readout = {"axes": {k[5:]: z[k] for k in z.files if k.startswith("axis_")},
                        **{k: z[k] for k in z.files if not k.startswith("axis_")}}
-    return table, settings, readout, _Graph(table, rows=rev)
+    return table, settings, readout, ReverseIndex(table, rows=rev)

@@ -102,7 +102,7 @@ def _check_out(out: str) -> None:
         raise ValueError(f"out must be one of {OUT_RULES}, got {out!r}")
 
 
-class _Graph:
+class ReverseIndex:
     """The table's reverse index (which rows hold each key), built once per table: a
     query then touches each stored successor once, when its key joins the set."""
 
@@ -127,7 +127,7 @@ class _Graph:
 
 
 def backward_reach(table: TransitionTable, goal: Goal, mode: str, horizon: int | None = None,
-                   out: str | None = None, graph: _Graph | None = None
+                   out: str | None = None, graph: ReverseIndex | None = None
                    ) -> tuple[np.ndarray, int]:
     """One basin (S,) bool of ``goal`` (``mode`` "optimistic" or "pessimistic"; module
     docstring) and the number of steps taken. ``out`` None: "clip" (optimistic) or "fail"
@@ -143,7 +143,7 @@ def backward_reach(table: TransitionTable, goal: Goal, mode: str, horizon: int |
 
 def reach_policy(table: TransitionTable, goal: Goal | None = None, mode: str = "pessimistic",
                  horizon: int | None = None, out: str | None = None,
-                 graph: _Graph | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 graph: ReverseIndex | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The cell-feedback controller behind a basin: ``level`` (S,) int32, the step at which
     each cell joined (0: a goal cell, -1: not in the basin), and ``action`` (S,) int32, an
     action whose row was satisfied when the cell joined (-1 for goal cells and cells
@@ -163,7 +163,7 @@ def _reach(table, goal, mode, horizon, out, graph):
         raise ValueError(f"horizon must be a non-negative integer or None, got {horizon!r}")
     out = ("clip" if mode == "optimistic" else "fail") if out is None else out
     _check_out(out)
-    graph = graph or _Graph(table)
+    graph = graph or ReverseIndex(table)
     s, n_actions = table.n_cells, table.n_actions
     b = goal.cell_mask(table).copy()
     first = [2 * s + np.flatnonzero(goal.terminal_members(table))]
@@ -196,13 +196,13 @@ def _reach(table, goal, mode, horizon, out, graph):
 
 def basins(table: TransitionTable, goal: Goal | None = None, horizon: int | None = None,
            out_optimistic: str = "clip", out_pessimistic: str = "fail",
-           graph: _Graph | None = None) -> Basins:
+           graph: ReverseIndex | None = None) -> Basins:
     """Both basins of ``goal`` (default: status GOAL, any goal cell) within ``horizon``
     decisions (None: to the fixed point). Answered from the table alone, no simulation;
     ``graph``: the table's query index (``load_table`` returns it; built here otherwise)."""
     goal = Goal() if goal is None else goal
     t0 = time.perf_counter()
-    graph = graph or _Graph(table)
+    graph = graph or ReverseIndex(table)
     opt, k_opt = backward_reach(table, goal, "optimistic", horizon, out_optimistic, graph)
     pes, k_pes = backward_reach(table, goal, "pessimistic", horizon, out_pessimistic, graph)
     return Basins(opt, pes, (k_opt, k_pes), time.perf_counter() - t0,
@@ -259,7 +259,7 @@ def key_members(table: TransitionTable, member_cells: np.ndarray, goal: Goal, ou
 def point_basins(table: TransitionTable, keys: np.ndarray, goal: Goal | None = None,
                  horizon: int | None = None, point_cells: np.ndarray | None = None,
                  out_optimistic: str = "clip", out_pessimistic: str = "fail",
-                 graph: _Graph | None = None) -> Basins:
+                 graph: ReverseIndex | None = None) -> Basins:
     """Both basins of ``goal`` at exact points, their first decision simulated exactly.
 
     ``keys`` (P, A) int: the successor key of every action from every point
@@ -280,7 +280,7 @@ def point_basins(table: TransitionTable, keys: np.ndarray, goal: Goal | None = N
     if keys.size and (keys.min() < 0 or keys.max() >= table.n_keys):
         raise ValueError(f"keys must lie in 0..{table.n_keys - 1}")
     t0 = time.perf_counter()
-    graph = graph or _Graph(table)
+    graph = graph or ReverseIndex(table)
     rest = None if horizon is None else int(horizon) - 1
     own = np.zeros(keys.shape[0], bool)
     if point_cells is not None and goal.cells is not None:

@@ -30,7 +30,7 @@ Where the sample points come from is a *cell geometry*: an object with ``n_unifo
 and ``outside(state)`` (whether a running state left the grid). ``GridCells`` serves every
 task with a ``grid`` over the state's first components and ``at(point)`` (``HybridTask``,
 ``DiscreteTask``, ``TimeSteppedTask``); a task with other cells supplies its own (the
-multi-surface ball's, ``jaxbasin.problems.transitions``).
+multi-surface ball's, ``jaxbasin.systems.multi_surface_ball.transitions.SwitchCells``).
 """
 
 from __future__ import annotations
@@ -163,14 +163,8 @@ class TransitionTable:
         return dict(zip(self.keys[lo:hi].tolist(), self.counts[lo:hi].tolist(), strict=True))
 
 
-def status_key(n_cells: int, code: int) -> int:
-    """The key of terminal status ``code`` (1..7, not GOAL) for a table of ``n_cells``."""
-    return 2 * n_cells + int(code)
 
 
-def goal_key(n_cells: int, goal_cell=0):
-    """The key(s) of GOAL in goal cell(s) ``goal_cell``."""
-    return 2 * n_cells + N_CODES + np.asarray(goal_cell)
 
 
 def outcome_key(task, cells, state, a, nxt):

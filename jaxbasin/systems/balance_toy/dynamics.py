@@ -22,6 +22,7 @@ kinematics, and the tests compare the learned tables with direct simulation.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
@@ -81,18 +82,46 @@ def toy_modes(system: ContactSystem, settings: TimeStepSettings,
 
 
 def toy_task(counts=(8, 4, 8, 4), dt: float = 0.02, steps: int = 5,
-             keep_decisions: int = 5, wall: float = 1.0) -> ModeTask:
+             keep_decisions: int = 5, wall: float = 1.0, gravity: float = 1.0) -> ModeTask:
     """The toy's 4 subtasks as one ``ModeTask``: decisions of ``steps`` Moreau steps of
     ``dt`` (s), keeps of ``keep_decisions`` decisions, cells ``counts`` over
-    (x, y, x', y') on ``TOY_LOW/HIGH``."""
-    system = toy_system(wall)
+    (x, y, x', y') on ``TOY_LOW/HIGH``; the wall at ``x = wall`` (m), ``gravity`` (m/s²)."""
+    system = toy_system(wall, gravity)
     settings = TimeStepSettings(dt=dt, iterations=4)
     grid = uniform_grid(TOY_LOW, TOY_HIGH, tuple(int(c) for c in counts))
     return ModeTask(toy_modes(system, settings), grid, toy_space(), steps=steps,
                     keep_decisions=keep_decisions)
 
 
-def toy_points(n: int, config: int, seed: int = 0) -> np.ndarray:
-    """``n`` uniforms (n, 4) for ``ContactModes.sample`` of the toy (NumPy)."""
-    del config
-    return np.random.default_rng(seed).random((n, 4)).astype(np.float32)
+@dataclass(frozen=True)
+class BalanceToy:
+    """The toy's parameters, as ``jaxbasin systems`` lists them (the defaults of
+    ``toy_task``): the wall at ``x = wall`` (m), ``gravity`` (m/s²), decisions of ``steps``
+    Moreau steps of ``dt`` (s), keeps of ``keep_decisions`` decisions, ``counts`` cells over
+    (x, y, x', y'). The actions are the thrusts ``TOY_THRUSTS`` (N per unit mass).
+
+    Example::
+
+        task = BalanceToy().task()         # toy_task() at these parameters
+        task.n_subtasks                    # 4
+    """
+
+    wall: float = 1.0
+    gravity: float = 1.0
+    dt: float = 0.02
+    steps: int = 5
+    keep_decisions: int = 5
+    counts: tuple[int, ...] = (8, 4, 8, 4)
+
+    #: The state: position and velocity of the mass (m, m/s).
+    state_names = ("x", "y", "dx", "dy")
+
+    @property
+    def actions(self) -> np.ndarray:
+        """(6, 2) thrusts (f_x, f_y) of the actions."""
+        return np.asarray(TOY_THRUSTS, np.float32)
+
+    def task(self, counts=None) -> ModeTask:
+        """``toy_task`` at these parameters (``counts`` None: ``self.counts``)."""
+        return toy_task(self.counts if counts is None else counts, self.dt, self.steps,
+                        self.keep_decisions, self.wall, self.gravity)

@@ -1,14 +1,16 @@
 """The bouncing ball (thesis §6.2.1, Fig. 6.5; docs/systems.md): x'' = -g, bounce
 x'+ = -ε x'-. A system of the library (``jaxbasin systems``), simulated by the hybrid
-integrator; its learning tasks are the multi-surface ball's (``jaxbasin.experiments.
-multi_surface``).
+integrator; its learning tasks are the multi-surface ball's
+(``jaxbasin.systems.multi_surface_ball``).
 """
 
 from __future__ import annotations
 
 from jaxbasin.problems.problem import Problem
 from jaxbasin.problems.registry import register
-from jaxbasin.systems.bouncing_ball.dynamics import BouncingBall
+
+from .dynamics import BouncingBall
+from .reproduce import REPRODUCTIONS
 
 PROBLEM = register(Problem(
     name="bouncing-ball",
@@ -16,4 +18,5 @@ PROBLEM = register(Problem(
     description="x'' = -g, bounce x'+ = -ε x'-; goal: rebound faster than c (§6.2.1)",
     system=BouncingBall,
     engine="simulate",
+    reproductions=REPRODUCTIONS,
 ))

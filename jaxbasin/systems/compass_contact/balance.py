@@ -37,7 +37,8 @@ from jaxbasin.balance.modes import ModeSpace
 from jaxbasin.balance.subtasks import ContactModes, ModeTask
 from jaxbasin.core.grid import uniform_grid
 from jaxbasin.mechanics.contacts import contact_bitmask
-from jaxbasin.systems.compass_contact.dynamics import (
+
+from .dynamics import (
     HIP,
     STANCE,
     STANCE_BIT,
@@ -45,7 +46,7 @@ from jaxbasin.systems.compass_contact.dynamics import (
     SWING_BIT,
     CompassContact,
 )
-from jaxbasin.systems.compass_contact.stepper import (
+from .stepper import (
     WalkerState,
     contact_walker_settings,
     walker_state,

@@ -5,8 +5,9 @@ runs in the same process."""
 
 from __future__ import annotations
 
-from jaxbasin.problems.bench import check_one_device_no_horizon, walker_record
-from jaxbasin.systems.compass_contact import numpy_twin
+from jaxbasin.problems.bench import check_one_device_no_horizon, decision_record
+
+from . import numpy_twin
 
 
 def bench_contact_walker(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
@@ -14,9 +15,9 @@ def bench_contact_walker(batches, devices: int = 1, repeats: int = 3, *, episode
                          name: str = "compass-contact") -> dict:
     """Per batch, ``episodes`` decisions per timed run of the JAX task and of the twin
     (``numpy_twin.measure``: paired runs, median ratio); the record is
-    ``jaxbasin.problems.bench.walker_record``'s."""
+    ``jaxbasin.problems.bench.decision_record``'s."""
     check_one_device_no_horizon(name, "walker", devices, horizon, "decisions")
     if not baselines:
         raise ValueError(f"{name}: the walker benchmark always runs its NumPy twin")
     per_batch = [numpy_twin.measure(b, episodes, repeats, seed) for b in batches]
-    return walker_record(name, per_batch, episodes)
+    return decision_record(name, per_batch, episodes)

@@ -20,15 +20,16 @@ import numpy as np
 from jaxbasin.core.numerics import loglog_slope
 from jaxbasin.core.system import GOAL, RUNNING, check_range
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.compass_contact.dynamics import CompassContact
-from jaxbasin.systems.compass_contact.stepper import (
+from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+from jaxbasin.systems.compass_walker.gait import step_map as _ode_step_map
+
+from .dynamics import CompassContact
+from .stepper import (
     WalkerState,
     contact_walker_settings,
     walker_outcome,
     walker_step,
 )
-from jaxbasin.systems.compass_walker.dynamics import CompassWalker
-from jaxbasin.systems.compass_walker.gait import step_map as _ode_step_map
 
 
 def _run_one(walker, settings, q, v, armed, torque, max_steps, stop):

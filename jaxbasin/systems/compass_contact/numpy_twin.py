@@ -49,7 +49,8 @@ import time
 import numpy as np
 
 from jaxbasin.core.system import FAIL, GOAL, RUNNING, UNSOLVED
-from jaxbasin.systems.compass_contact.dynamics import ARM_CLEARANCE, SCUFF_GAP
+
+from .dynamics import ARM_CLEARANCE, SCUFF_GAP
 
 
 class NumpyCompassContact:
@@ -313,7 +314,7 @@ def project_friction_cone(lam_n, lam_t, mu):
 def bench_task(batch: int):
     """The benchmarked decision task: ``contact_walker_setup``'s (``jaxbasin learn
     compass-contact``: dt = 1e-2 τ, 31 Moreau steps per decision, 20 sweeps, 19 torques)."""
-    from jaxbasin.systems.compass_contact.problem import contact_walker_setup
+    from .problem import contact_walker_setup
 
     return contact_walker_setup(batch=batch).task
 

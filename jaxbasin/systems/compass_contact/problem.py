@@ -12,18 +12,22 @@ import numpy as np
 
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.sampling import SliceSampler
-from jaxbasin.problems.problem import BenchPlan, Problem
+from jaxbasin.problems.problem import BenchPlan, Problem, readout_point_bytes
 from jaxbasin.problems.registry import register
 from jaxbasin.problems.setup import Setup
-from jaxbasin.systems.compass_contact.dynamics import CompassContact
-from jaxbasin.systems.compass_contact.stepper import (
-    LatchedWalkerStepper,
-    contact_walker_settings,
-)
 from jaxbasin.systems.compass_walker.dynamics import THESIS_INTERVAL, THESIS_TORQUES, CompassWalker
 from jaxbasin.systems.compass_walker.grid import THESIS_WALKER_COUNTS, thesis_walker_grid
 from jaxbasin.systems.compass_walker.problem import LABELS, slice_reference
 from jaxbasin.tasks.timestepped import TimeSteppedTask
+
+from .balance_plan import BALANCE_PLAN
+from .commands import GAIT_PLAN, SIMULATE_PLAN
+from .dynamics import CompassContact
+from .reproduce import REPRODUCTIONS
+from .stepper import (
+    LatchedWalkerStepper,
+    contact_walker_settings,
+)
 
 # -- walking on ------------------------------------------------------------------------
 
@@ -73,11 +77,11 @@ def _setup(grid=None, passive=False, batch=None, horizon=None, episodes=None) ->
 
 
 def _footprint(counts, passive):
-    return 1, 1 if passive else len(THESIS_TORQUES), 48 ** 2, 8 * 8 * 4 + 16
+    return 1, 1 if passive else len(THESIS_TORQUES), 48 ** 2, readout_point_bytes(8, 4)
 
 
 def _bench(batches, devices, repeats, **kw):
-    from jaxbasin.systems.compass_contact.bench import bench_contact_walker
+    from .bench import bench_contact_walker
 
     return bench_contact_walker(batches, devices, repeats, **kw)
 
@@ -85,6 +89,9 @@ def _bench(batches, devices, repeats, **kw):
 PROBLEM = register(Problem(
     name="compass-contact",
     order=70,
+    simulate=SIMULATE_PLAN, gait=GAIT_PLAN,
+    balance=BALANCE_PLAN,
+    reproductions=REPRODUCTIONS,
     description="compass walker with three contacts (feet, hip), Moreau time-stepping "
                 "(§2.3.1, §6.3 Fig. 6.14)",
     system=CompassContact,

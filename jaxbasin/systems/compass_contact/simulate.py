@@ -9,8 +9,9 @@ import numpy as np
 
 from jaxbasin.core.system import check_range
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.compass_contact.dynamics import CompassContact
-from jaxbasin.systems.compass_contact.stepper import (
+
+from .dynamics import CompassContact
+from .stepper import (
     contact_walker_settings,
     walker_state,
     walker_step,

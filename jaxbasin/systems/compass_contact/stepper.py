@@ -19,7 +19,8 @@ from jaxbasin.simulate.timestepping import (
     initial_state,
     moreau_step,
 )
-from jaxbasin.systems.compass_contact.dynamics import (
+
+from .dynamics import (
     HIP_BIT,
     STANCE,
     STANCE_BIT,
@@ -101,7 +102,7 @@ def walker_step(walker: CompassContact, settings: TimeStepSettings, state: Walke
     strike step both feet: ``STANCE_BIT | SWING_BIT``). Pure; jit and vmap (``swap`` is
     static)."""
     nxt = moreau_step(walker.with_armed(state.armed), settings, state.ts, u)
-    strike = heel_struck(nxt) & (state.ts.status == 0)
+    strike = heel_struck(nxt) & (state.ts.status == RUNNING)
     armed = state.armed | walker.swing_clear_in_front(nxt.q)
     if swap:
         swapped = walker.swap_legs(nxt)

@@ -17,7 +17,8 @@ import numpy as np
 
 from jaxbasin.core.system import GOAL
 from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
-from jaxbasin.systems.compass_walker.dynamics import CompassWalker
+
+from .dynamics import CompassWalker
 
 
 def step_map(walker: CompassWalker, z, h: float = 0.01, max_time: float = 20.0):

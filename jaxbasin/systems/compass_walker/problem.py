@@ -12,26 +12,30 @@ import time
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.baselines.numpy_q import numpy_vectorized
-from jaxbasin.baselines.scipy_episodes import scipy_per_episode
 from jaxbasin.basins.basin import compare_masks
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.sampling import SliceSampler
-from jaxbasin.problems.problem import BenchPlan, Problem, SweepPlan
+from jaxbasin.problems.problem import BenchPlan, Problem, SweepPlan, readout_point_bytes
 from jaxbasin.problems.registry import register
 from jaxbasin.problems.setup import Setup, raster
-from jaxbasin.systems.compass_walker.dynamics import CompassWalker, slice_states
-from jaxbasin.systems.compass_walker.grid import (
+from jaxbasin.tasks import HybridTask
+
+from .bench import BENCH_OPTIONS
+from .commands import GAIT_PLAN, TRANSITIONS_PLAN
+from .dynamics import CompassWalker, slice_states
+from .grid import (
     THESIS_WALKER_COUNTS,
     THESIS_WALKER_HALF_WIDTHS,
     thesis_walker_grid,
 )
-from jaxbasin.systems.compass_walker.reference import (
+from .numpy_twin import numpy_baseline
+from .reference import (
     walker_actuated_bound,
     walker_passive_reference,
     walker_pd_reference,
 )
-from jaxbasin.tasks import HybridTask
+from .reproduce import REPRODUCTIONS
+from .scipy_twin import scipy_baseline
 
 #: Where compass-walker basins are read and drawn (Fig. 5.5–5.8): θ in [0, 0.8], θ' in
 #: [-1.2, 0], sampled at the centres of a 96 × 96 raster.
@@ -131,14 +135,15 @@ def _bench_setup(batch, horizon=None, **walker) -> Setup:
 
 
 def _footprint(counts, passive):
-    return 1, 1 if passive else 19, SLICE_POINTS ** 2, 4 * 8 * 4 + 16
+    return 1, 1 if passive else 19, SLICE_POINTS ** 2, readout_point_bytes(4, 4)
 
 
 def pd_extra(experiment, out):
     """Fig. 5.8 beside an actuated run: the PD swing-leg basins, compared with the
     reference, and their figure over the learned basin."""
     from jaxbasin.plots import save_figure
-    from jaxbasin.systems.compass_walker.plots import plot_pd_basins
+
+    from .plots import plot_pd_basins
 
     setup = experiment.setup
     if setup.extras.get("passive"):
@@ -157,6 +162,8 @@ def pd_extra(experiment, out):
 PROBLEM = register(Problem(
     name="compass-walker",
     order=30,
+    gait=GAIT_PLAN, transitions=TRANSITIONS_PLAN,
+    reproductions=REPRODUCTIONS,
     description="point-mass-hip walker on slope γ with hip torque (§2.3.1, §5.2.1)",
     system=CompassWalker,
     setup=_setup,
@@ -167,9 +174,9 @@ PROBLEM = register(Problem(
     sweep=SweepPlan(counts=sweep_counts, start_cells=_start_cells,
                     cell_size=lambda n: 2 * THESIS_WALKER_HALF_WIDTHS[0] / n,
                     setup=_sweep_setup, grids=(12, 24, 36, 48), episodes_per_cell=1000),
-    bench=BenchPlan(_bench_setup, batches=(65536,), episodes=1 << 21, numpy=numpy_vectorized,
-                    scipy=scipy_per_episode, scipy_episodes=200,
-                    options=("slope", "interval", "substeps")),
+    bench=BenchPlan(_bench_setup, batches=(65536,), episodes=1 << 21, numpy=numpy_baseline,
+                    scipy=scipy_baseline, scipy_episodes=200, options=BENCH_OPTIONS,
+                    default=True),
     footprint=_footprint,
     extras=pd_extra,
     labels=LABELS,

@@ -1,7 +1,6 @@
-"""Reference basins, computed from the systems alone, never from learned tables.
+"""The compass walker's reference basins, computed from the system alone, never from a
+learned table (the cubic system's exact basins are ``jaxbasin.systems.cubic.reference``):
 
-- cubic system: the exact basins of ``jaxbasin.systems.cubic.dynamics`` (x1 > 0 passive; with control
-  the max-push paths, in closed form, against the sink square as a terminal set);
 - compass walker, passive: direct simulation of every slice point until heel strike or fall
   (the one-step basin of Fig. 5.5a);
 - compass walker, actuated: the bound on what *any* swing-leg controller can reach (Wisse et
@@ -35,7 +34,8 @@ import numpy as np
 from jaxbasin.core.pytree import pytree_dataclass
 from jaxbasin.core.system import GOAL
 from jaxbasin.simulate.hybrid import initial_state, integrate_until_stop
-from jaxbasin.systems.compass_walker.dynamics import CompassWalker, slice_states
+
+from .dynamics import CompassWalker, slice_states
 
 
 def walker_actuated_bound(walker: CompassWalker, theta, dtheta) -> np.ndarray:

@@ -8,18 +8,21 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.baselines.numpy_q import numpy_vectorized
-from jaxbasin.baselines.scipy_episodes import scipy_per_episode
 from jaxbasin.core.grid import uniform_grid
 from jaxbasin.core.system import FAIL, GOAL
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.sampling import BoxSampler
-from jaxbasin.problems.problem import BenchPlan, Problem, SweepPlan
+from jaxbasin.problems.problem import BenchPlan, Problem, SweepPlan, readout_point_bytes
 from jaxbasin.problems.registry import register
 from jaxbasin.problems.setup import Setup, raster
-from jaxbasin.systems.cubic.dynamics import CubicLinear
-from jaxbasin.systems.cubic.reference import cubic_reference
 from jaxbasin.tasks import HybridTask
+
+from .commands import TRANSITIONS_PLAN
+from .dynamics import CubicLinear
+from .numpy_twin import numpy_baseline
+from .reference import cubic_reference
+from .reproduce import REPRODUCTIONS
+from .scipy_twin import scipy_baseline
 
 LABELS = {"x1": "x1", "x2": "x2"}
 
@@ -74,12 +77,14 @@ def _bench_setup(batch, horizon=None):
 
 def _footprint(counts, passive):
     # two tables; the reference raster has twice the finest count per axis (float64 mesh)
-    return 2, 1 if passive else 5, (2 * max(counts)) ** 2, 2 * 8 * 3 + 16
+    return 2, 1 if passive else 5, (2 * max(counts)) ** 2, readout_point_bytes(2, 3)
 
 
 PROBLEM = register(Problem(
     name="cubic",
     order=20,
+    transitions=TRANSITIONS_PLAN,
+    reproductions=REPRODUCTIONS,
     description="x1' = -x1(x1+a)(x1-a) + u, x2' = -x2; goal near (a, 0) (§5.1.1)",
     system=CubicLinear,
     setup=_setup,
@@ -89,8 +94,8 @@ PROBLEM = register(Problem(
     sweep=SweepPlan(counts=lambda n: (n, n), start_cells=lambda counts: counts[0] * counts[1],
                     cell_size=lambda n: 4.0 / n, setup=_sweep_setup, grids=(12, 24, 48, 96),
                     episodes_per_cell=200),
-    bench=BenchPlan(_bench_setup, batches=(16384,), episodes=1 << 19, numpy=numpy_vectorized,
-                    scipy=scipy_per_episode, scipy_episodes=300),
+    bench=BenchPlan(_bench_setup, batches=(16384,), episodes=1 << 19, numpy=numpy_baseline,
+                    scipy=scipy_baseline, scipy_episodes=300),
     footprint=_footprint,
     labels=LABELS,
 ))

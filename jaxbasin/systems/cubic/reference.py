@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxbasin.systems.cubic.dynamics import CubicLinear, controlled_basin
+from .dynamics import CubicLinear, controlled_basin
 
 
 def cubic_reference(cubic: CubicLinear, x1, x2) -> np.ndarray:

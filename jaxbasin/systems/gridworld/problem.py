@@ -14,11 +14,15 @@ import numpy as np
 from jaxbasin.core.grid import uniform_grid
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.sampling import ListSampler
-from jaxbasin.problems.problem import BenchPlan, Problem
+from jaxbasin.problems.problem import BenchPlan, Problem, readout_point_bytes
 from jaxbasin.problems.registry import register
 from jaxbasin.problems.setup import Setup
-from jaxbasin.systems.gridworld.dynamics import MOVES, Gridworld
+from jaxbasin.problems.transitions import LEARNING_TABLE_PLAN
 from jaxbasin.tasks import DiscreteTask
+
+from .dynamics import MOVES, Gridworld
+from .readout import greedy_moves
+from .reproduce import REPRODUCTIONS
 
 GAMMA = 0.9
 
@@ -61,20 +65,10 @@ def reachable(world: Gridworld) -> np.ndarray:
     return seen
 
 
-def greedy_moves(experiment) -> dict:
-    """Fig. 4.4's data: max_a Q per cell (rows, cols), the greedy move (d_row, d_col) per
-    cell (rows, cols, 2) and the goal cell."""
-    q = np.asarray(experiment.result.q[0])
-    world = experiment.setup.task.system
-    shape = (world.rows, world.cols)
-    return {"value": q.max(-1).reshape(shape),
-            "move": np.asarray(MOVES)[q.argmax(-1)].reshape(shape + (2,)),
-            "goal": tuple(world.goal)}
-
-
 def _figures(experiment, out) -> list[str]:
     from jaxbasin.plots import save_figure
-    from jaxbasin.systems.gridworld.plots import plot_gridworld
+
+    from .plots import plot_gridworld
 
     return [save_figure(plot_gridworld(**greedy_moves(experiment)), out, "gridworld.png")]
 
@@ -107,12 +101,15 @@ def _bench_setup(batch, horizon=None):
 
 
 def _footprint(counts, passive):
-    return 1, 4, math.prod(counts), 2 * 4 + 2 * 8 + 16
+    return 1, 4, math.prod(counts), \
+        readout_point_bytes(2, 1, itemsize=4) + 2 * 8  # int32 states; the BFS's float64 pair
 
 
 PROBLEM = register(Problem(
     name="gridworld",
     order=10,
+    transitions=LEARNING_TABLE_PLAN,
+    reproductions=REPRODUCTIONS,
     description="5x5 navigation to the centre cell, actions N/W/S/E (§4.4)",
     system=Gridworld,
     setup=_setup,

@@ -8,11 +8,21 @@ from __future__ import annotations
 
 import statistics
 
-from jaxbasin.problems.bench import machine, median_run, peak_rss_mib
-from jaxbasin.systems.multi_surface_ball import numpy_twin as numpy_m
+from jaxbasin.core.machine import machine
+from jaxbasin.problems.bench import median_run, peak_rss_mib
+from jaxbasin.problems.problem import Option
+
+from . import numpy_twin as numpy_m
+from .task import TRANSITIONS
 
 #: The M-table subtask benchmarked: M2->3 (0-based (1, 2)) of ``jaxbasin connect``'s defaults.
 MTABLE_SUBTASK = (1, 2)
+
+#: ``jaxbasin bench multi-surface-ball --flight``: its ``BenchPlan.options``.
+FLIGHT_OPTION = Option(("--flight",), {
+    "choices": TRANSITIONS,
+    "help": "flights, on both sides: the hybrid integrator (default, as connect) or the "
+            "exact apex map, closed_form (times the M-table logic alone)"})
 
 
 def mtable_setup(batch: int, episodes: int, horizon: int | None = None,
@@ -21,7 +31,7 @@ def mtable_setup(batch: int, episodes: int, horizon: int | None = None,
     with the given batch, episodes per run, horizon (default 1) and ``flight``
     ('integrator', the hybrid RK4 of connect; 'closed_form', the exact apex map, which
     leaves the M-table logic alone to be timed)."""
-    from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
+    from .connect import MultiSurfaceSetup
 
     kw = {} if horizon is None else {"horizon": horizon}
     return MultiSurfaceSetup(batch=batch, episodes=episodes, transition=flight, **kw)
@@ -55,8 +65,9 @@ def measure_jax_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
 
 def measure_numpy_mtable(setup, episodes: int, repeats: int = 3, seed: int = 0,
                          subtask=MTABLE_SUBTASK) -> dict | None:
-    """``numpy_mtable`` (``jaxbasin.systems.multi_surface_ball.numpy_twin``) on the same subtask at the same
-    batch: median of ``repeats`` runs of ``episodes`` from empty tables."""
+    """``numpy_mtable`` (``jaxbasin.systems.multi_surface_ball.numpy_twin``) on the same
+    subtask at the same batch: median of ``repeats`` runs of ``episodes`` from empty
+    tables."""
     batch = setup.mconfig().batch
     runs = [numpy_m.numpy_mtable(setup, *subtask, episodes, batch=batch, seed=seed + r)
             for r in range(repeats)]
@@ -93,6 +104,7 @@ def bench_mtable(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
     task = setup.task(*MTABLE_SUBTASK)
     return {
         "system": name,
+        "kind": "mtable",
         "episodes_per_s": best["episodes_per_s"],
         "baselines": base,
         "ratios": ratios,

@@ -17,13 +17,14 @@ from jaxbasin.core.grid import uniform_grid
 from jaxbasin.core.system import check_range
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import MConfig, MResult, learn_mtable
-from jaxbasin.systems.bouncing_ball.dynamics import MultiSurfaceBall
-from jaxbasin.systems.multi_surface_ball.flight import (
+
+from .dynamics import MultiSurfaceBall
+from .flight import (
     effective_ball,
     height_ratio,
     max_flight_steps,
 )
-from jaxbasin.systems.multi_surface_ball.task import TRANSITIONS, SwitchTask
+from .task import TRANSITIONS, SwitchTask
 
 
 @dataclass(frozen=True)

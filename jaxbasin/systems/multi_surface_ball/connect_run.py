@@ -21,14 +21,15 @@ from jaxbasin.core.jsonio import dumps, read_json
 from jaxbasin.learn import bitset
 from jaxbasin.learn.mtable import REVISION
 from jaxbasin.problems.checks import prepare_out
-from jaxbasin.systems.multi_surface_ball.connect import (
+from jaxbasin.systems.bouncing_ball.exact import bouncing_ball_basins
+
+from .connect import (
     connect,
     learn_subtask,
     mtable_bytes,
     parse_sequence,
 )
-from jaxbasin.systems.multi_surface_ball.exact import bouncing_ball_basins
-from jaxbasin.systems.multi_surface_ball.figures import switch_basins_xdx
+from .figures import switch_basins_xdx
 
 
 def cache_params(setup) -> dict:
@@ -98,7 +99,9 @@ def save_connect_figures(setup, connected: dict, out_dir) -> list[str]:
     boundaries) and Fig. 6.5 (bouncing ball B and G for ε < 1, = 1, > 1) as PNG files."""
     import matplotlib.pyplot as plt
 
-    from jaxbasin.systems.multi_surface_ball.plots import plot_bouncing_ball, plot_switch_basins
+    from jaxbasin.systems.bouncing_ball.plots import plot_bouncing_ball
+
+    from .plots import plot_switch_basins
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

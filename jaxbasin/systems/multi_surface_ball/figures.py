@@ -7,9 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.core.grid import cell_centres
-from jaxbasin.systems.multi_surface_ball.connect import MultiSurfaceSetup
-from jaxbasin.systems.multi_surface_ball.exact import _switch_boundary, analytic_switch_intervals
-from jaxbasin.systems.multi_surface_ball.flight import flight_batch, height_ratio, max_flight_steps
+
+from .connect import MultiSurfaceSetup
+from .exact import analytic_switch_intervals, switch_boundary
+from .flight import flight_batch, height_ratio, max_flight_steps
 
 
 def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
@@ -50,6 +51,6 @@ def switch_basins_xdx(setup: MultiSurfaceSetup, connected: dict, n=(80, 100),
         intervals = [oracle["goal"][k], oracle["reduced"][k]]
         rows.append({"from": i + 1, "to": j + 1, "learned": learned, "analytic": analytic,
                      "intervals": intervals, "ratio": r_i,
-                     "boundaries": [_switch_boundary(iv, r_i, xs, dxs, setup.gravity)
+                     "boundaries": [switch_boundary(iv, r_i, xs, dxs, setup.gravity)
                                     for iv in intervals]})
     return {"x": xs, "dx": dxs, "subtasks": rows, "gravity": setup.gravity, "law": setup.law}

@@ -13,7 +13,8 @@ import jax.numpy as jnp
 from jaxbasin.core.fusion import apart
 from jaxbasin.core.system import FAIL, HALT, RUNNING, ZENO
 from jaxbasin.simulate.hybrid import IntegratorSettings, initial_state, integrate_until_stop
-from jaxbasin.systems.bouncing_ball.dynamics import MultiSurfaceBall
+
+from .dynamics import MultiSurfaceBall
 
 LAWS = ("velocity", "height")
 

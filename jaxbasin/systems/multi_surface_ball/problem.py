@@ -8,7 +8,11 @@ from __future__ import annotations
 
 from jaxbasin.problems.problem import BenchPlan, Problem
 from jaxbasin.problems.registry import register
-from jaxbasin.systems.bouncing_ball.dynamics import MultiSurfaceBall
+
+from .bench import FLIGHT_OPTION
+from .commands import CONNECT_PLAN, TRANSITIONS_PLAN
+from .dynamics import MultiSurfaceBall
+from .reproduce import REPRODUCTIONS
 
 # ---- the flight by the event-located RK4, events taken out of the step loop ---------------
 #
@@ -36,7 +40,7 @@ from jaxbasin.systems.bouncing_ball.dynamics import MultiSurfaceBall
 
 
 def _bench(batches, devices, repeats, **kw):
-    from jaxbasin.systems.multi_surface_ball.bench import bench_mtable
+    from .bench import bench_mtable
 
     return bench_mtable(batches, devices, repeats, **kw)
 
@@ -44,8 +48,10 @@ def _bench(batches, devices, repeats, **kw):
 PROBLEM = register(Problem(
     name="multi-surface-ball",
     order=50,
+    connect=CONNECT_PLAN, transitions=TRANSITIONS_PLAN,
+    reproductions=REPRODUCTIONS,
     description="ball over 3 switchable surfaces, shifts at apexes (§6.2.2; jaxbasin connect)",
     system=MultiSurfaceBall,
     engine="m",
-    bench=BenchPlan(runner=_bench, batches=(4096,), episodes=16384, options=("flight",)),
+    bench=BenchPlan(runner=_bench, batches=(4096,), episodes=16384, options=(FLIGHT_OPTION,)),
 ))

@@ -53,9 +53,12 @@ import numpy as np
 
 from jaxbasin.core.pytree import pytree_dataclass, static_field
 from jaxbasin.core.system import FAIL, GOAL, RUNNING
-from jaxbasin.systems.bouncing_ball.dynamics import MultiSurfaceBall
-from jaxbasin.systems.multi_surface_ball.flight import apex_flight
 
+from .dynamics import MultiSurfaceBall
+from .flight import apex_flight
+
+#: How a flight from apex to apex is computed: the hybrid integrator, or the exact apex map
+#: (the test oracle); the one spelling of the API, the records and the command line.
 TRANSITIONS = ("integrator", "closed_form")
 
 

@@ -10,7 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbasin.problems.bench import check_one_device_no_horizon, walker_record
+from jaxbasin.core.system import STATUS_NAMES
+from jaxbasin.problems.bench import check_one_device_no_horizon, decision_record
 
 
 def multilink_task(name: str):
@@ -18,7 +19,7 @@ def multilink_task(name: str):
     ``push_recovery_task``) and ``seven-link`` (the same scheme on the seven-link walker:
     its torque patterns held for ``PUSH_STEPS`` steps of ``PUSH_DT``, its sweeps, FAIL when
     a fall point touches the ground)."""
-    from jaxbasin.systems.multilink.push_recovery import (
+    from .push_recovery import (
         PUSH_STEPS,
         PushOutcome,
         multilink_settings,
@@ -28,8 +29,9 @@ def multilink_task(name: str):
     if name == "four-link":
         return push_recovery_task()
     from jaxbasin.core.grid import uniform_grid
-    from jaxbasin.systems.multilink.dynamics import SevenLinkWalker
     from jaxbasin.tasks.timestepped import TimeSteppedTask
+
+    from .dynamics import SevenLinkWalker
 
     walker = SevenLinkWalker()
     return TimeSteppedTask(walker, multilink_settings(walker),
@@ -82,7 +84,7 @@ def measure_multilink(name: str, batch: int, decisions: int, repeats: int = 3,
         secs.append(time.perf_counter() - t0)
     work = batch * decisions
     steps = int(task.steps)
-    status = np.bincount(np.asarray(final.status), minlength=6)
+    status = np.bincount(np.asarray(final.status), minlength=len(STATUS_NAMES))
     return {"batch": batch, "decisions": decisions, "steps_per_decision": steps,
             "sweeps": int(task.settings.iterations), "jax_compile_s": round(compile_s, 2),
             "jax_decisions_per_s": work / statistics.median(secs),
@@ -98,7 +100,7 @@ def bench_multilink(batches, devices: int = 1, repeats: int = 3, *, episodes: in
     learning-task decision per batch (``measure_multilink``), ``episodes`` decisions per
     timed run (``PUSH_STEPS`` = 20 steps of ``PUSH_DT`` = 5 ms with 100 and 300 sweeps,
     ``push_recovery.multilink_settings``). No NumPy twin; the record is
-    ``jaxbasin.problems.bench.walker_record``'s."""
+    ``jaxbasin.problems.bench.decision_record``'s."""
     check_one_device_no_horizon(name, "walker", devices, horizon, "decisions")
     per_batch = [measure_multilink(name, b, episodes, repeats, seed) for b in batches]
-    return walker_record(name, per_batch, episodes)
+    return decision_record(name, per_batch, episodes)

@@ -83,7 +83,8 @@ from jaxbasin.core.system import check_range
 from jaxbasin.mechanics import contacts as ct
 from jaxbasin.mechanics import lagrangian
 from jaxbasin.mechanics.chains import chain_points, chain_tables, planar_dh
-from jaxbasin.systems.multilink import anthropometry as anth
+
+from . import anthropometry as anth
 
 GRAVITY = 9.81
 #: Bit masks of the support and fall contacts (``TimeStepState.closed``).

@@ -97,7 +97,7 @@ def plot_push_basin(validation: dict, title: str | None = None) -> Figure:
     return fig
 
 
-def plot_learning_curve(curve) -> Figure:
+def plot_push_learning_curve(curve) -> Figure:
     """Mean return per batch of finished episodes."""
     fig = Figure(figsize=(5, 3))
     ax = fig.add_subplot()

@@ -10,11 +10,14 @@ from functools import partial
 
 from jaxbasin.problems.problem import BenchPlan, Problem
 from jaxbasin.problems.registry import register
-from jaxbasin.systems.multilink.dynamics import FourLinkWalker, SevenLinkWalker
+
+from .commands import FOUR_LINK_SIMULATE, SEVEN_LINK_SIMULATE
+from .dynamics import FourLinkWalker, SevenLinkWalker
+from .reproduce import REPRODUCTIONS
 
 
 def _bench(name, batches, devices, repeats, **kw):
-    from jaxbasin.systems.multilink.bench import bench_multilink
+    from .bench import bench_multilink
 
     return bench_multilink(batches, devices, repeats, name=name, **kw)
 
@@ -22,6 +25,8 @@ def _bench(name, batches, devices, repeats, **kw):
 FOUR_LINK = register(Problem(
     name="four-link",
     order=80,
+    simulate=FOUR_LINK_SIMULATE,
+    reproductions=REPRODUCTIONS,
     description="four-link walker: torso, thighs, shanks, point feet; Moreau time-stepping "
                 "with Coulomb friction (§2.3.2, Fig. 2.3; Winter 2009 segments)",
     system=FourLinkWalker,
@@ -32,6 +37,7 @@ FOUR_LINK = register(Problem(
 SEVEN_LINK = register(Problem(
     name="seven-link",
     order=90,
+    simulate=SEVEN_LINK_SIMULATE,
     description="seven-link walker: four-link plus feet with heel and toe contacts "
                 "(§2.3.3, Fig. 2.4; Winter 2009 segments)",
     system=SevenLinkWalker,

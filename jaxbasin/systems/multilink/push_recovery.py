@@ -36,8 +36,9 @@ from jaxbasin.core.system import FAIL, GOAL, RUNNING, UNSOLVED, check_positive_i
 from jaxbasin.learn.config import QConfig
 from jaxbasin.learn.qlearning import learn
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.multilink.dynamics import FourLinkWalker, SevenLinkWalker
 from jaxbasin.tasks.timestepped import TimeSteppedTask
+
+from .dynamics import FourLinkWalker, SevenLinkWalker
 
 #: Moreau step (s), steps per decision, decisions to survive (ours).
 PUSH_DT = 5e-3

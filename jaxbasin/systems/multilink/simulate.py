@@ -8,7 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.multilink.push_recovery import PUSH_DT, multilink_settings
+
+from .push_recovery import PUSH_DT, multilink_settings
 
 
 def simulate_multilink(walker, q0=None, v0=None, t_final: float = 1.0, dt: float = PUSH_DT,

@@ -5,6 +5,14 @@ from __future__ import annotations
 
 from jaxbasin.core.machine import machine
 from jaxbasin.problems.bench import check_one_device_no_horizon
+from jaxbasin.problems.checks import positive_int
+from jaxbasin.problems.problem import Option
+
+#: ``jaxbasin bench two-carts --sweeps``: its ``BenchPlan.options``.
+SWEEPS_OPTION = Option(("--sweeps",), {
+    "type": positive_int,
+    "help": "Gauss-Seidel sweeps per Moreau step (default 50); --episodes is then the steps "
+            "per run (default 1000)"})
 
 
 def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: int,
@@ -15,7 +23,7 @@ def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: in
     (``jaxbasin.systems.two_carts.numpy_twin``). ``episodes`` is the Moreau steps per timed
     run (each of ``batch`` instances), ``sweeps`` the Gauss–Seidel sweeps per step. Figures
     are instance-steps per second."""
-    from jaxbasin.systems.two_carts import numpy_twin as numpy_timestepping
+    from . import numpy_twin as numpy_timestepping
 
     check_one_device_no_horizon(name, "time-stepper", devices, horizon, "steps")
     if not baselines:
@@ -29,5 +37,6 @@ def bench_two_carts(batches, devices: int = 1, repeats: int = 3, *, episodes: in
         "baselines": {"numpy_twin": best["numpy_instance_steps_per_s"]},
         "ratios": {"jax/numpy_twin": best["median_ratio"]},
         "devices": 1, "batch": best["batch"], "steps": episodes, "sweeps": sweeps,
+        "dt": numpy_timestepping.DT,
         "per_batch": per_batch, "machine": machine(),
     }

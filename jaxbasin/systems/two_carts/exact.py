@@ -40,7 +40,8 @@ import scipy.linalg
 import scipy.optimize
 
 from jaxbasin.core.system import check_range
-from jaxbasin.systems.two_carts.dynamics import THESIS_INITIAL_Q, THESIS_INITIAL_V, TwoCarts
+
+from .dynamics import THESIS_INITIAL_Q, THESIS_INITIAL_V, TwoCarts
 
 
 @dataclasses.dataclass(frozen=True)

@@ -116,7 +116,7 @@ def measure(batch: int, n_steps: int, iterations: int, repeats: int) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from jaxbasin.systems.two_carts.dynamics import TwoCarts
+    from .dynamics import TwoCarts
 
     carts = TwoCarts()
     run, compile_s = jax_runner(carts, batch, n_steps, iterations)

@@ -13,14 +13,18 @@ from jaxbasin.learn.sampling import BoxSampler
 from jaxbasin.problems.problem import BenchPlan, Problem
 from jaxbasin.problems.registry import register
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.two_carts.dynamics import TwoCarts
 from jaxbasin.tasks.timestepped import TimeSteppedTask
+
+from .bench import SWEEPS_OPTION
+from .commands import SIMULATE_PLAN
+from .dynamics import TwoCarts
+from .reproduce import REPRODUCTIONS
 
 # -- the exact event-driven reference ---------------------------------------------------
 
 
 def _bench(batches, devices, repeats, **kw):
-    from jaxbasin.systems.two_carts.bench import bench_two_carts
+    from .bench import bench_two_carts
 
     return bench_two_carts(batches, devices, repeats, **kw)
 
@@ -28,12 +32,14 @@ def _bench(batches, devices, repeats, **kw):
 PROBLEM = register(Problem(
     name="two-carts",
     order=60,
+    simulate=SIMULATE_PLAN,
+    reproductions=REPRODUCTIONS,
     description="two carts on springs against a wall, Moreau time-stepping (§2.4.1; "
                 "jaxbasin simulate two-carts)",
     system=TwoCarts,
     engine="simulate",
     bench=BenchPlan(runner=_bench, batches=(4096, 16384), episodes=1000,
-                    options=("sweeps",)),
+                    options=(SWEEPS_OPTION,)),
 ))
 
 

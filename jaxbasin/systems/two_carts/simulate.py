@@ -13,8 +13,9 @@ import numpy as np
 from jaxbasin.core.numerics import loglog_slope
 from jaxbasin.core.system import check_range
 from jaxbasin.simulate import timestepping as ts
-from jaxbasin.systems.two_carts.dynamics import THESIS_INITIAL_Q, THESIS_INITIAL_V, TwoCarts
-from jaxbasin.systems.two_carts.exact import (
+
+from .dynamics import THESIS_INITIAL_Q, THESIS_INITIAL_V, TwoCarts
+from .exact import (
     ExactSolution,
     errors_against_exact,
     exact_solution,
