@@ -1,4 +1,11 @@
-"""Shared test fixtures, and one XLA compilation cache for the whole run.
+"""Shared test fixtures, the two tiers, and one XLA compilation cache for the whole run.
+
+Tiers. ``pytest`` runs everything (what CI runs); ``pytest -m "not slow"`` is the fast tier
+for the development loop: every test file keeps its unit tests there, and what it leaves
+out are the end-to-end runs (subprocesses of the CLI, notebooks, multi-process and
+two-device runs, the docs build) and the longest numerical comparisons, listed in
+``SLOW`` below by their measured time (cold compilation cache, 2 cores) or marked
+``@pytest.mark.slow`` in their file.
 
 Many programs are compiled more than once in a run: by both pytest-xdist workers, and by
 the command-line, notebook and multi-process tests, each a fresh Python process. JAX's
@@ -19,6 +26,46 @@ if os.environ.get("JAXBASIN_TEST_CACHE", "1") != "0":
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
+
+#: Tests (file, or file::test-name prefix) of the slow tier: each takes from about 15 s to
+#: 2 minutes with a cold compilation cache on 2 cores.
+SLOW = (
+    "tests/test_notebooks.py",
+    "tests/test_distributed.py",
+    "tests/test_sharding.py",
+    "tests/test_learning.py::test_cli_ctrl_c_then_resume_equals_an_uninterrupted_run",
+    "tests/test_cli_errors.py::test_checkpoints_are_never_discarded_and_resume_extends",
+    "tests/test_cli_errors.py::test_repeated_ctrl_c_ends_quietly",
+    "tests/test_new_system.py::test_learned_and_swept_through_the_cli",
+    "tests/test_new_system.py::test_learned_and_swept_through_the_public_api",
+    "tests/test_new_system.py::test_a_copied_system_package_runs_every_command_of_its_plans",
+    "tests/test_docs_build.py::test_site_and_api_reference_build_strict",
+    "tests/test_multi_surface.py::test_cli_connect_json_and_cache",
+    "tests/test_multi_surface.py::test_random_verdicts_against_brute_force",
+    "tests/test_multi_surface.py::test_switch_basins_xdx_and_plots",
+    "tests/test_cli_walkers.py::test_gait_compass_contact_near_the_ode_gait",
+    "tests/test_cli_walkers.py::test_simulate_four_link_stands_at_rest",
+    "tests/test_bench_walkers.py::test_multilink_benches_end_to_end",
+    "tests/test_bench_walkers.py::test_compass_contact_bench_end_to_end",
+    "tests/test_bench_walkers.py::test_twin_decision_equals_the_task_step",
+    "tests/test_events_under_torque.py::test_actuated_replay_agrees_with_scipy",
+    "tests/test_cli_fuzz.py::test_random_option_values_never_end_in_a_traceback",
+    "tests/test_transitions.py::test_cli_multi_surface_ball",
+    "tests/test_cli.py::test_bench_multi_surface_ball_json_and_table",
+    "tests/test_multilink.py::test_lying_flat_converges_with_six_closed_contacts",
+    "tests/test_multilink.py::test_vmap_equals_the_per_instance_loop",
+    "tests/test_tasks.py::test_decisions_at_heel_strike_match_scipy_and_converge",
+    "tests/test_verified.py::test_batched_read_out_equals_the_sequential_loop",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the ``SLOW`` tests (the fast tier deselects them with ``-m "not slow"``)."""
+    for item in items:
+        node = item.nodeid
+        if any(node == s or node.startswith(s + "::") or node.startswith(s + "[")
+               or (s.count("::") and node.startswith(s)) for s in SLOW):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture

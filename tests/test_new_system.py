@@ -93,11 +93,14 @@ def _copy_system(tmp_path, package: str, old: str, new: str) -> Path:
     src = ROOT / "jaxbasin" / "systems" / package
     dst = tmp_path / f"{package}_copy"
     shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    import ast
+
     for f in dst.glob("*.py"):
         text = f.read_text()
-        assert "jaxbasin.systems." + package not in text, (
-            f"{f.name} imports its own package by absolute path: a copy would run the "
-            "built-in modules, not its own")
+        own = [n.module for n in ast.walk(ast.parse(text)) if isinstance(n, ast.ImportFrom)
+               and (n.module or "").startswith(f"jaxbasin.systems.{package}")]
+        assert not own, (f"{f.name} imports its own package by absolute path ({own}): a "
+                         "copy would run the built-in modules, not its own")
         f.write_text(text.replace(f'"{old}"', f'"{new}"'))
     return dst
 

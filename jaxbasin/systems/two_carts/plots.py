@@ -1,6 +1,6 @@
 """Figures of the two carts (thesis Fig. 2.8–2.10) and of the time-stepper's convergence.
 
-Plots take the data of ``jaxbasin.systems.two_carts.problem`` (``simulate_two_carts`` or
+Plots take the data of ``jaxbasin.systems.two_carts.simulate`` (``simulate_two_carts`` or
 ``thesis_figures_data``: keys ``t``, ``q``, ``v``, ``impulse`` and optionally ``exact_q``,
 ``exact_v``, ``exact_impact_times``, ``exact_impact_impulses``; ``convergence_study``) and
 compute nothing. They build ``matplotlib.figure.Figure`` objects directly (no pyplot), so
