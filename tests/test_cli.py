@@ -62,7 +62,7 @@ def test_ctrl_c_stops_at_the_next_chunk_after_its_checkpoint():
 
     import numpy as np
 
-    from jaxbasin.cli.main import Progress, StopAtChunk
+    from jaxbasin.cli.learn import Progress, StopAtChunk
 
     saved = []
     q = np.zeros((1, 4, 2), np.float32)

@@ -332,7 +332,7 @@ def test_seeds_do_not_alias_and_small_seeds_keep_their_keys():
 
 def test_learn_footprint_matches_the_setups():
     """The sizes the CLI checks before building anything are the setups' sizes."""
-    from jaxbasin.cli.main import make_setup
+    from jaxbasin.cli.learn import make_setup
     from jaxbasin.problems.checks import learn_footprint
     from jaxbasin.problems.registry import get
     from jaxbasin.systems.compass_walker.dynamics import CompassWalker
@@ -377,7 +377,7 @@ def test_multi_index_of_many_points_by_binary_search():
 def test_progress_prints_plain_lines_off_a_terminal():
     import io
 
-    from jaxbasin.cli.main import Progress
+    from jaxbasin.cli.learn import Progress
 
     q = np.zeros((1, 4, 2), np.float32)
     stream = io.StringIO()

@@ -104,7 +104,9 @@ def _signature(task, m_engine: bool):
     included) and its leaves' shapes and dtypes; None where a leaf has neither."""
     leaves, treedef = jax.tree.flatten(task)
     try:
-        return (treedef, m_engine, tuple((np.shape(x), np.result_type(x)) for x in leaves))
+        shapes = tuple((np.shape(x), x.dtype if hasattr(x, "dtype") else np.result_type(x))
+                       for x in leaves)
+        return (treedef, m_engine, shapes)
     except TypeError:
         return None
 

@@ -15,6 +15,7 @@ import json
 
 import numpy as np
 
+from jaxbasin.core.system import RUNNING
 from jaxbasin.problems.problem import CommandPlan, Option
 from jaxbasin.problems.simulate import (
     check_span,
@@ -45,7 +46,7 @@ def run_summary(args, data: dict) -> dict:
             "steps": int(data["t"].size - 1),
             "impulse_total": float(data["impulse"].sum()),
             "max_residual": float(data["residual"].max()),
-            "unsolved_steps": int((data["status"] != 0).sum())}
+            "unsolved_steps": int((data["status"] != RUNNING).sum())}
 
 
 def run_simulate(problem, args) -> int:
