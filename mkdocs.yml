@@ -40,11 +40,13 @@ validation:
   omitted_files: info  # a page not in the nav is still built and linked to
   absolute_links: warn
   unrecognized_links: warn
-  # The pages are written for GitHub first: links out of docs/ (../benchmarks/RESULTS.md)
-  # and GitHub's heading slugs ("--h-max" keeps both hyphens) are right there, not here.
+  # The pages read right on GitHub and on the site: no link leaves docs/ (RESULTS.md is
+  # named, not linked), and where GitHub's heading slug differs from the site's ("--h-max"
+  # keeps both hyphens there) the heading carries an <a id> with GitHub's slug. So a
+  # missing page or anchor fails --strict.
   links:
-    not_found: info
-    anchors: info
+    not_found: warn
+    anchors: warn
 theme:
   name: mkdocs
 markdown_extensions:

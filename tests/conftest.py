@@ -56,6 +56,21 @@ SLOW = (
     "tests/test_multilink.py::test_vmap_equals_the_per_instance_loop",
     "tests/test_tasks.py::test_decisions_at_heel_strike_match_scipy_and_converge",
     "tests/test_verified.py::test_batched_read_out_equals_the_sequential_loop",
+    # numerical comparisons of 10-30 s each (cold): their files keep faster tests of the
+    # same code in the fast tier
+    "tests/test_bench_walkers.py::test_numpy_twin_equals_the_jax_stepper",
+    "tests/test_compass_contact.py::test_energy_conserved_in_stance_and_in_flight",
+    "tests/test_compass_contact.py::test_vmap_over_thousands_equals_the_per_instance_loop",
+    "tests/test_systems.py::test_vmap_over_10k_states_equals_the_per_state_loop",
+    "tests/test_multi_surface.py::test_learned_cycle_heights_match_analytic",
+    "tests/test_multi_surface.py::test_issue_cases_with_the_integrator",
+    "tests/test_multi_surface.py::test_apex_flight_is_the_integrator_flight",
+    "tests/test_baselines.py::test_numpy_mtable_equals_jax_learner[integrator-2-64-1024-1024]",
+    "tests/test_multilink.py::test_energy_in_free_flight_is_conserved_to_first_order",
+    "tests/test_connectivity.py::test_random_tables_match_set_oracle[False-0]",
+    "tests/test_cli_errors.py::test_sweep_warns_about_few_rounds",
+    "tests/test_two_carts.py::test_m_tables_on_the_time_stepped_carts_through_the_m_engine",
+    "tests/test_balance.py::test_mode_task_matches_sequential_rule",
 )
 
 

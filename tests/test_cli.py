@@ -15,6 +15,13 @@ def test_systems_lists_every_system_with_defaults(capsys):
     walker = next(r for r in rows if r["system"] == "compass-walker")
     assert walker["parameters"]["slope"] == 0.009
     assert walker["actions"] == 19
+    # (q, q') of a time-stepped system, and the actions of a learning task (issue 27)
+    carts = next(r for r in rows if r["system"] == "two-carts")
+    assert carts["state"] == ["x1", "x2", "x1'", "x2'"] and carts["actions"] == 0
+    from jaxbasin.systems.compass_contact.problem import THESIS_TORQUES
+
+    contact = next(r for r in rows if r["system"] == "compass-contact")
+    assert contact["actions"] == len(THESIS_TORQUES) and len(contact["state"]) == 8
     assert main(["systems"]) == 0
     assert "multi-surface-ball" in capsys.readouterr().out
 

@@ -100,6 +100,7 @@ def test_refusals_before_anything_is_computed(tmp_path):
         "readout": ["learn", "gridworld", "--grid", "2000,2000"],
         "sweep_int32": ["sweep", "compass-walker", "--grids", "12,200"],
         "sweep_memory": ["sweep", "cubic", "--grids", "12,20000"],
+        "batch_memory": ["learn", "cubic", "--batch", "100000000"],  # the slots, not the grid
         "bench_batch": ["bench", "cubic", "--batch", str(10**12)],
         "connect_int32": [*CONNECT, "--sequence", "2,3", "--grid", "100000"],
         # seeds
@@ -128,7 +129,8 @@ def test_refusals_before_anything_is_computed(tmp_path):
         "out_under_file": ["sweep", "cubic", "--out", str(a_file / "sub")],
         "out_uncreatable": [*CONNECT, "--sequence", "2,3", "--out", "/proc/jaxbasin_no/x"],
     }
-    memory = {"memory": gb4, "readout": 10**8, "sweep_memory": gb4, "bench_batch": gb4}
+    memory = {"memory": gb4, "readout": 10**8, "sweep_memory": gb4, "bench_batch": gb4,
+              "batch_memory": gb4}
     res = dict(zip(cases, run_cases([{"argv": v, "memory": memory.get(k)}
                                      for k, v in cases.items()], tmp_path), strict=True))
     refused(res["int32"], "--grid 200,200,200,200", "int32", "fits")
@@ -137,6 +139,9 @@ def test_refusals_before_anything_is_computed(tmp_path):
     refused(res["readout"], "--grid 2000,2000", "available", "a grid of about")
     refused(res["sweep_int32"], "--grids", "int32")
     refused(res["sweep_memory"], "--grids", "available", "fits")
+    refused(res["batch_memory"], "--batch 100000000", "102 GB", "4 GB available",
+            "a --batch of about")
+    assert "--grid" not in res["batch_memory"]["err"]
     refused(res["bench_batch"], "--batch", "int32")
     refused(res["connect_int32"], "--grid 100000", "int32")
     for k in ("seed_negative", "seed_2_63", "seed_20_digits", "seed_float"):
@@ -192,6 +197,9 @@ def test_checkpoints_are_never_discarded_and_resume_extends(tmp_path):
     original = strict_json((run / "summary.json").read_text())
     assert original["episodes_this_run"] == 64 and original["resumed"] is False
     assert original["seconds"] == original["seconds_total"] == original["seconds_this_run"]
+    # the steps after the progress bar are timed (issue 27)
+    after = original["after_learning_seconds"]
+    assert set(after) == {"verified", "outputs"} and min(after.values()) > 0
     folders = {}
     for how in ("truncated", "empty", "garbage", "no_json", "bad_json", "foreign_json"):
         folders[how] = tmp_path / how
@@ -210,6 +218,8 @@ def test_checkpoints_are_never_discarded_and_resume_extends(tmp_path):
         base + ["--resume", "--episodes", "128", "--json"],  # 11: extend to 128
         base + ["--force", "--seed", "3"],                 # 12: --force starts afresh
         base + ["--seed", "3", "--resume", "--json"],      # 13: finished: read out again
+        ["learn", "gridworld", "--episodes", "32", "--out", str(run), "--resume"],
+        # 14: shorter, no --batch given: says so, no word about a --batch
     ]
     res = run_cases([{"argv": c} for c in cases], tmp_path)
     refused(res[0], str(run), "--resume", "--force", "64 of 64 episodes")
@@ -226,6 +236,8 @@ def test_checkpoints_are_never_discarded_and_resume_extends(tmp_path):
     assert res[10]["rc"] == 0, res[10]["err"]
     assert "nan" not in res[10]["out"].lower()
     assert "64 episodes in" in res[10]["out"] and "0 in this run" in res[10]["out"]
+    assert "reading out the verified basin: greedy rollouts from" in res[10]["err"]
+    assert "verified read-out done in" in res[10]["err"]
     # res[11] extended it; summary.json now covers both runs
     assert res[11]["rc"] == 0, res[11]["err"]
     extended = strict_json(res[11]["out"])
@@ -246,6 +258,33 @@ def test_checkpoints_are_never_discarded_and_resume_extends(tmp_path):
     assert again["episodes_per_s_this_run"] is None and again["resumed"] is True
     assert again["seconds"] == pytest.approx(meta["seconds_total"])
     assert again["episodes_per_s"] == pytest.approx(64 / meta["seconds_total"])
+    refused(res[14], "--resume --episodes 32", "a run of 64 episodes (64 done)",
+            "cannot be shortened", "--episodes 64 or more")
+    assert "--batch" not in res[14]["err"] and "warning" not in res[14]["err"]
+
+
+def test_a_broken_problem_file_is_one_line_naming_file_line_and_error(tmp_path):
+    """A problem file with a syntax error, a missing import or an exception while it runs
+    ends in one error line naming the file, the line and the error; ``--debug`` adds the
+    traceback (issue 27)."""
+    files = {"syntax.py": "x = 1\ndef f(:\n    pass\n",
+             "missing.py": "import os\nimport jaxbasin_no_such_module\n",
+             "raises.py": "\n\nraise RuntimeError('bad parameter')\n"}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    res = run_cases([{"argv": ["--problems", str(tmp_path / n), "systems"]} for n in files],
+                    tmp_path)
+    refused(res[0], f"problem file {tmp_path / 'syntax.py'}, line 2: SyntaxError")
+    refused(res[1], "missing.py, line 2: ModuleNotFoundError", "jaxbasin_no_such_module")
+    refused(res[2], "raises.py, line 3: RuntimeError: bad parameter")
+    for r in res:
+        assert len(r["err"].strip().splitlines()) == 1, r["err"]
+    proc = subprocess.run([sys.executable, "-m", "jaxbasin.cli.main", "--debug", "--problems",
+                           str(tmp_path / "missing.py"), "systems"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 2
+    assert "Traceback" in proc.stderr and 'missing.py", line 2' in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("jaxbasin: error: problem file")
 
 
 def test_extend_state_continues_a_run_to_more_episodes():
@@ -494,3 +533,38 @@ def test_sweep_warns_about_few_rounds(tmp_path):
     assert "jaxbasin: warning: grid 12: 288 episodes (2 per start cell)" in few["err"]
     assert "fewer than 16" in few["err"]
     assert "warning" not in enough["err"]
+
+
+def test_reproduce_counters_count_the_experiments_that_run():
+    """Workers take the longest experiments first, so "start" events come in any index
+    order; the counters still read [1/n], [2/n], ... in the order printed and the done
+    count rises (issue 27: they read [11/11] first)."""
+    import io
+    from types import SimpleNamespace
+
+    from jaxbasin.cli.reproduce import ProgressLines
+
+    stream = io.StringIO()
+    progress = ProgressLines(stream)
+    entries = [SimpleNamespace(key=f"k{i}", figure=f"Fig. {i}") for i in range(3)]
+    ok = {"status": "ok", "seconds": 1.0, "headline": "fine"}
+    for kind, i in (("start", 2), ("start", 0), ("done", 2), ("start", 1), ("done", 1),
+                    ("done", 0)):
+        progress(kind, i, 3, entries[i], None if kind == "start" else ok)
+    lines = stream.getvalue().splitlines()
+    assert [ln.split()[0] for ln in lines] == ["[1/3]", "[2/3]", "[1/3]", "[3/3]", "[3/3]",
+                                               "[2/3]"]
+    assert lines[0].startswith("[1/3] Fig. 2 k2 ...")
+    assert ["1 of 3 done" in lines[2], "2 of 3 done" in lines[4], "3 of 3 done" in lines[5]] \
+        == [True] * 3
+
+
+def test_reproduce_first_line_counts_what_runs():
+    """The first line's count is the number of experiments the run runs (those left out at
+    --quick are named, not counted)."""
+    from jaxbasin.problems.reproduce import planned, reproductions
+
+    runs, left_out = planned(None, None, quick=True)
+    assert len(runs) + len(left_out) == len(reproductions())
+    assert not set(e.key for e in runs) & set(e.key for e in left_out)
+    assert all(e.opt_in or e.full_only for e in left_out)

@@ -64,7 +64,7 @@ def test_simulate_four_link_stands_at_rest(tmp_path, capsys):
     # standing: the joints sag by ~2e-3 rad into the holding PD, the torso stays upright
     assert np.abs(d["q"] - d["q"][0]).max() < 1e-2 and np.abs(d["q"][:, 2]).max() < 1e-4
     assert (out / "walk.png").stat().st_size > 0
-    settings = json.loads((out / "settings.json").read_text())
+    settings = json.loads((out / "summary.json").read_text())  # as every simulate
     assert settings["system"] == "four-link" and settings["steps"] == n - 1
     assert settings["unsolved_steps"] == 0 and len(settings["state"]) == 2 * w.n_dof
 

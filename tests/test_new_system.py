@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from jaxbasin.problems.registry import get, load_problem_files, names
 from jaxbasin.problems.setup import run_experiment
 from jaxbasin.problems.sweep import sweep
@@ -30,11 +32,16 @@ def test_learned_and_swept_through_the_public_api():
     assert "damped-pendulum" in names("q")
     setup = get("damped-pendulum").make_setup(grid=(12, 12), episodes=20_000)
     exp = run_experiment(setup)
-    # The goal set is in the basin (recall 1), and learning finds more than it: states
-    # from which the weak motor pumps the pendulum up.
+    # The reference (bang-bang energy pumping, 120 decisions) is a lower bound of the
+    # basin: the learned mask, optimistic on coarse cells, contains it (recall 1); the
+    # points the greedy policy verifiably pumps up are ones energy pumping pumps up too
+    # (precision near 1), and many more than the goal set itself.
+    theta, dtheta = setup.slice_states.T
+    goal = (np.cos(theta) < -0.95) & (np.abs(dtheta) < 1.0)
+    assert 0 < setup.reference.sum() < setup.reference.size  # neither empty nor everything
     assert exp.comparison.recall == 1.0
-    assert exp.mask.sum() > 2 * setup.reference.sum()
-    assert exp.verified.sum() > setup.reference.sum()
+    assert exp.verified_comparison.precision >= 0.95
+    assert exp.verified.sum() > 5 * goal.sum()
     rows = sweep("damped-pendulum", grids=(6, 10), episodes_per_cell=50)
     assert [r.grid for r in rows] == [[6, 6], [10, 10]]
 
@@ -48,6 +55,7 @@ def test_learned_and_swept_through_the_cli(tmp_path):
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["system"] == "damped-pendulum" and summary["recall"] == 1.0
+    assert summary["verified"]["precision"] >= 0.95
     assert (tmp_path / "learn" / "basin.png").exists()
     res = run("sweep", "damped-pendulum", "--grids", "6,8", "--episodes-per-cell", "20",
               "--json", "--out", str(tmp_path / "sweep"))
@@ -70,7 +78,7 @@ def test_readme_example_is_the_two_files():
     section = readme.split("## Adding a system", 1)[1].split("\n## ", 1)[0]
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
     assert blocks == [(EXAMPLE / "pendulum.py").read_text(), PROBLEM_FILE.read_text()]
-    assert len(section.splitlines()) < 90
+    assert len(section.splitlines()) < 125  # the two files and a few lines around them
 
 
 # -- a built-in system package, copied out of the package and loaded with --problems DIR --

@@ -14,7 +14,7 @@ class DampedPendulum:
 
     damping: float = 0.1
     interval: float = 0.25  # decision interval
-    torques: tuple = static_field((-0.5, 0.0, 0.5))  # too weak to lift it directly
+    torques: tuple = static_field((-0.1, 0.0, 0.1))  # too weak to pump it up from rest
     substeps: int = static_field(4)  # RK4 steps per decision
     state_names = ("theta", "dtheta")
     terminal_events = ()  # no guards

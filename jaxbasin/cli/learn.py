@@ -46,7 +46,9 @@ def _check_learn_options(args) -> tuple[int, ...] | None:
         shown = args.grid if counts is not None else "(default)"
         grid = counts or problem.default_grid
         footprint = learn_footprint(problem, grid, args.passive)
-        check_learn_size("--grid", shown, grid, footprint, args.batch or 1)
+        # the problem's default batch is small (its slots are not what fills memory)
+        check_learn_size("--grid", shown, grid, footprint, args.batch or 1,
+                         batch_text=None if args.batch is None else str(args.batch))
     if args.episodes is not None and args.episodes + (args.batch or 1) > INT32_MAX:
         raise ValueError(f"--episodes {args.episodes}: the engine numbers episodes in int32; "
                          f"--episodes plus --batch must stay below 2^31")
@@ -168,8 +170,41 @@ def _timing_line(summary: dict) -> str:
     return text
 
 
-def cmd_learn(args) -> int:
+def _read_out(exp, problem, out, extras: bool, quiet: bool) -> dict:
+    """The steps after the progress bar, each announced by a line on stderr (unless
+    ``quiet``) and timed: the verified read-out (greedy rollouts from every slice point,
+    ``jaxbasin.basins.verified``; minutes on a large slice), then the arrays, figures and
+    extra analyses (``write_outputs``). Returns {"verified": s, "outputs": s, "summary":
+    the summary}; the seconds (wall clock) go into summary.json's
+    ``after_learning_seconds``."""
+    import time
+
+    from jaxbasin.basins.basin import compare_masks
     from jaxbasin.problems.outputs import write_outputs
+    from jaxbasin.problems.setup import read_verified
+
+    def say(text):
+        if not quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    setup = exp.setup
+    points = len(setup.slice_states)
+    horizon = setup.verify_horizon or setup.cfg.horizon
+    say(f"reading out the verified basin: greedy rollouts from {points:,} slice points, up to "
+        f"{horizon:,} decisions each ...")
+    t0 = time.perf_counter()
+    exp.verified = read_verified(setup, exp.result.q)
+    exp.verified_comparison = compare_masks(exp.verified, setup.reference)
+    t1 = time.perf_counter()
+    say(f"verified read-out done in {t1 - t0:.1f} s; writing the tables, figures"
+        f"{' and extra analyses' if extras and problem.extras is not None else ''} ...")
+    summary = write_outputs(exp, problem, out, extras=extras)
+    t2 = time.perf_counter()
+    say(f"written in {t2 - t1:.1f} s")
+    return {"verified": t1 - t0, "outputs": t2 - t1, "summary": summary}
+
+
+def cmd_learn(args) -> int:
     from jaxbasin.problems.setup import run_experiment
 
     counts = _check_learn_options(args)  # before anything is built or allocated
@@ -198,18 +233,28 @@ def cmd_learn(args) -> int:
     elif checkpoint.has_checkpoint(out) and not args.force:
         checkpoint.refuse_overwrite(out)
     episodes = args.episodes
-    if episodes is None and meta is not None:  # --resume alone: the checkpoint's run
-        episodes = int(meta.get("episodes", meta["settings"].get("episodes", 0))) or None
+    if meta is not None:
+        run_episodes = int(meta.get("episodes", meta["settings"].get("episodes", 0))) or None
+        if episodes is None:  # --resume alone: the checkpoint's run
+            episodes = run_episodes
+        elif run_episodes is not None and episodes < run_episodes:
+            raise ValueError(
+                f"--resume --episodes {episodes}: the checkpoint in {out} is of a run of "
+                f"{run_episodes:,} episodes ({int(meta['episodes_done']):,} done), and a run "
+                f"cannot be shortened; give --episodes {run_episodes:,} or more (or leave it "
+                "out), or --force to start afresh")
     setup = make_setup(args.system, grid=counts, passive=args.passive, batch=args.batch,
                        horizon=args.horizon, episodes=episodes)
     episodes = setup.episodes
+    # name --batch only where the user gave it
+    batch_name = "--batch" if args.batch is not None else "the default batch"
     if setup.cfg.batch > episodes:
-        warn(f"--batch {setup.cfg.batch} is more than the {episodes:,} episodes: using batch "
-             f"{episodes:,}")
+        warn(f"{batch_name} {setup.cfg.batch} is more than the {episodes:,} episodes: using "
+             f"batch {episodes:,}")
         setup = dataclasses.replace(setup, cfg=dataclasses.replace(setup.cfg, batch=episodes))
     rounds = episodes / setup.cfg.batch
     if rounds < MIN_ROUNDS:
-        warn(f"--batch {setup.cfg.batch:,} is large against the {episodes:,} episodes: "
+        warn(f"{batch_name} {setup.cfg.batch:,} is large against the {episodes:,} episodes: "
              f"{rounds:.3g} rounds (episodes / batch), fewer than {MIN_ROUNDS}; every slot "
              "of a round reads the tables as they were when it started, so the basin comes "
              f"out too small (try --batch {max(1, episodes // (4 * MIN_ROUNDS)):,} or more "
@@ -239,7 +284,7 @@ def cmd_learn(args) -> int:
 
         progress.checkpoint = save if lead else None
         exp = run_experiment(setup, episodes, seed=args.seed, state=state,
-                             on_chunk=progress, devices=args.devices)
+                             on_chunk=progress, devices=args.devices, verify=False)
     result = exp.result
     if not lead:
         return 0
@@ -247,9 +292,10 @@ def cmd_learn(args) -> int:
         print(f"\ninterrupted after {result.episodes:,} episodes; the checkpoint in {out} "
               "keeps them: rerun with --resume to continue", file=sys.stderr)
         return 130
-    summary = {**write_outputs(exp, registry.get(args.system), out,
-                               extras=not args.no_extras),
-               **_timings(result, seconds_before, meta is not None)}
+    after = _read_out(exp, registry.get(args.system), out, extras=not args.no_extras,
+                      quiet=args.json)
+    summary = {**after.pop("summary"), **_timings(result, seconds_before, meta is not None),
+               "after_learning_seconds": after}
     write_json(out / "summary.json", summary)  # strict JSON: NaN and inf become null
     if args.json:
         print(dumps(summary))

@@ -5,7 +5,7 @@
                                      the reference; Ctrl-C and --resume continue a run
     jaxbasin sweep SYSTEM            the same on several grids: agreement against cell size
     jaxbasin bench [SYSTEM ...]      throughput against the NumPy and scipy twins, same run
-    jaxbasin simulate SYSTEM         a time-stepped run (trajectory.npz, settings, figures)
+    jaxbasin simulate SYSTEM         a time-stepped run (trajectory.npz, summary.json, figures)
     jaxbasin gait SYSTEM             a walker's passive period-one gait and its eigenvalues
     jaxbasin transitions SYSTEM      sample the transition table of every cell and action
     jaxbasin basin --from DIR        optimistic and pessimistic basins of a stored table
@@ -25,6 +25,7 @@ import argparse
 import os
 import signal
 import sys
+import traceback
 
 from jaxbasin.cli.balance import add_balance_parser
 from jaxbasin.cli.bench import add_bench_parser
@@ -57,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Basins of attraction and balance of hybrid systems by batched tabular RL.",
     )
     parser.add_argument("--version", action="version", version=f"jaxbasin {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="after an error line, print its traceback (e.g. of a problem "
+                             "file that fails to load)")
     parser.add_argument("--problems", metavar="FILE[,FILE]",
                         help="problem files to load (each registers systems: see 'Adding a "
                              f"system' in the README; also ${registry.ENV_VAR})")
@@ -106,7 +110,21 @@ def _after_globals(argv: list[str]) -> list[str]:
     return out
 
 
-def _error(message) -> int:
+def debug_in(argv: list[str]) -> bool:
+    """Whether the global ``--debug`` option is among the options before the command."""
+    i = 0
+    while i < len(argv) and argv[i].startswith("-"):
+        if argv[i] == "--debug":
+            return True
+        i += 2 if argv[i] == "--problems" else 1
+    return False
+
+
+def _error(message, debug: bool = False) -> int:
+    """Print the one error line (with ``debug``, the traceback of the exception being
+    handled first) and return exit status 2."""
+    if debug:
+        traceback.print_exc()
     print(f"jaxbasin: error: {message}", file=sys.stderr, flush=True)
     return 2
 
@@ -122,8 +140,10 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["MPLBACKEND"] = "agg"
         if "matplotlib" in sys.modules:  # imported already (e.g. by a problem file)
             sys.modules["matplotlib"].use("agg")
+    debug = False
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
+        debug = debug_in(argv)
         files = problem_files_in(argv)
         if files:  # before the parser: the commands are built from the problems' plans
             registry.load_problem_files(files)
@@ -142,20 +162,20 @@ def main(argv: list[str] | None = None) -> int:
                               f"one device each; give --devices 1..{cores}")
             use_host_devices(devices)
         return int(args.func(args) or 0)
-    except ValueError as err:  # bad input: one clear line, no traceback
-        return _error(err)
+    except ValueError as err:  # bad input: one clear line, no traceback (but with --debug)
+        return _error(err, debug)
     except OSError as err:  # a file or folder that cannot be read or written
         where = f" {err.filename}" if getattr(err, "filename", None) else ""
-        return _error(f"cannot access{where}: {err.strerror or err}")
+        return _error(f"cannot access{where}: {err.strerror or err}", debug)
     except MemoryError:
-        return _error("out of memory: give a smaller --grid or --batch")
+        return _error("out of memory: give a smaller --grid or --batch", debug)
     except KeyboardInterrupt:
         print("jaxbasin: interrupted", file=sys.stderr, flush=True)
         return 130
     except Exception as err:  # XLA's out-of-memory errors are runtime errors
         if "RESOURCE_EXHAUSTED" in str(err) or "Out of memory" in str(err):
             return _error(f"out of memory ({str(err).splitlines()[0][:200]}): give a "
-                          "smaller --grid or --batch")
+                          "smaller --grid or --batch", debug)
         raise
     finally:
         if interactive:

@@ -53,22 +53,31 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
 
 
 class ProgressLines:
-    """The run's progress on ``stream``: a line when an experiment starts and one when it
-    ends (its time, the time so far and its headline or error)."""
+    """The run's progress on ``stream``: a line when an experiment starts, ``[k/n]`` with k
+    counting the experiments started so far (so k rises from 1 to n whatever order the
+    workers take them in), and one when it ends, with the same ``[k/n]``, its time, how many
+    are done and its headline or error."""
 
     def __init__(self, stream=None):
         self.stream = sys.stderr if stream is None else stream
         self.t0 = time.perf_counter()
+        self.started: dict[str, int] = {}  # key -> k, its place in the starting order
+        self.finished = 0
 
     def __call__(self, kind, i, n, entry, record):
         elapsed = time.perf_counter() - self.t0
-        tag = f"[{i + 1}/{n}] {entry.figure} {entry.key}"
+        if entry.key not in self.started:
+            self.started[entry.key] = len(self.started) + 1
+        tag = f"[{self.started[entry.key]}/{n}] {entry.figure} {entry.key}"
         if kind == "start":
             text = f"{tag} ... (elapsed {elapsed:.0f} s)"
-        elif record["status"] == "ok":
-            text = f"{tag}: {record['seconds']:.1f} s; {record['headline']}"
         else:
-            text = f"{tag}: FAILED after {record['seconds']:.1f} s: {record['error']}"
+            self.finished += 1
+            done = f" ({self.finished} of {n} done, elapsed {elapsed:.0f} s)"
+            if record["status"] == "ok":
+                text = f"{tag}: {record['seconds']:.1f} s; {record['headline']}{done}"
+            else:
+                text = f"{tag}: FAILED after {record['seconds']:.1f} s: {record['error']}{done}"
         print(text, file=self.stream, flush=True)
 
 
@@ -77,7 +86,12 @@ def cmd_reproduce(args) -> int:
 
     from jaxbasin.problems.checks import prepare_out
     from jaxbasin.problems.report import write_report
-    from jaxbasin.problems.reproduce import owned_reproductions, reproduce, reproductions
+    from jaxbasin.problems.reproduce import (
+        owned_reproductions,
+        planned,
+        reproduce,
+        reproductions,
+    )
 
     only = None if args.only is None else args.only.split(",")
     systems = args.systems or None
@@ -91,7 +105,10 @@ def cmd_reproduce(args) -> int:
     out = prepare_out(args.out)
     progress = ProgressLines()
     mode = "quick sizes" if args.quick else "thesis sizes"
-    print(f"jaxbasin reproduce: {len(entries)} experiment(s) at {mode} into {out}/",
+    runs, left_out = planned(only, systems, args.quick)  # what reproduce() will run
+    skipped = (f" ({len(left_out)} left out: {', '.join(e.key for e in left_out)}; "
+               "--list names them, --only runs them)") if left_out else ""
+    print(f"jaxbasin reproduce: {len(runs)} experiment(s) at {mode} into {out}/{skipped}",
           file=sys.stderr, flush=True)
     jobs = args.jobs or min(2, os.cpu_count() or 1)
     record = reproduce(out, quick=args.quick, only=only, on_event=progress, jobs=jobs,

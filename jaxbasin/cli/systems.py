@@ -10,6 +10,27 @@ from jaxbasin.problems import registry
 from jaxbasin.problems.problem import PLAN_COMMANDS
 
 
+def state_layout(system) -> list[str]:
+    """The names of the state's entries. A mechanical system (``n_dof`` generalized
+    coordinates) that names only its coordinates q has the state (q, q'): the rates are
+    added as ``name'``."""
+    names = list(system.state_names)
+    if getattr(system, "n_dof", None) == len(names):
+        names += [f"{n}'" for n in names]
+    return names
+
+
+def action_count(problem, system) -> int:
+    """The actions a learning run chooses from: the system's ``actions``, else those of the
+    problem's learning task at its default grid (``Problem.footprint``, nothing built); 0
+    where the system is only simulated."""
+    if hasattr(system, "actions"):
+        return int(system.actions.shape[0])
+    if problem.engine == "q" and problem.footprint is not None:
+        return int(problem.footprint(problem.default_grid, False)[1])
+    return 0
+
+
 def systems_table() -> list[dict]:
     """One row per system: name, description, the commands its plans offer
     (``Problem.plan``), default parameters, state layout, actions."""
@@ -22,8 +43,8 @@ def systems_table() -> list[dict]:
             "commands": [c for c in PLAN_COMMANDS if problem.plan(c) is not None],
             "learned_by": {"q": "jaxbasin learn", "m": "jaxbasin connect",
                            "simulate": "-"}[problem.engine],
-            "state": list(system.state_names),
-            "actions": int(system.actions.shape[0]) if hasattr(system, "actions") else 0,
+            "state": state_layout(system),
+            "actions": action_count(problem, system),
             "parameters": system_parameters(system),
         })
     return rows
@@ -62,7 +83,8 @@ def cmd_systems(args) -> int:
     print()
     for row in rows:
         print(f"{row['system']}: {row['description']}")
-        print(f"  state ({', '.join(row['state'])}), {row['actions']} action(s)")
+        actions = f"{row['actions']} action(s)" if row["actions"] else "no actions (simulated)"
+        print(f"  state ({', '.join(row['state'])}), {actions}")
         for k, v in row["parameters"].items():
             print(f"    {k:<18} {_format_value(v)}")
         print()

@@ -155,7 +155,10 @@ def cmd_basin(args) -> int:
         fig = plot_bracket(arrays, list(axes), arrays.get("reference"),
                            [labels.get(k, k) for k in axes],
                            title=f"{settings.get('system', '')}: {goal.name}, horizon "
-                                 f"{horizon if horizon is not None else 'fixed point'}")
+                                 f"{horizon if horizon is not None else 'fixed point'}",
+                           grid_cells={"mask": summary["optimistic_cells"],
+                                       "lower": summary["pessimistic_cells"],
+                                       "total": int(table.n_cells)})
         summary["figure"] = str(save_figure_to(fig, out / "basin.png"))
         summary["npz"] = str(out / "basin.npz")
     if args.json:

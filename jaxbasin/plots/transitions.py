@@ -4,42 +4,68 @@ grid. They take data (arrays, dicts) and compute nothing; no backend is chosen h
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 
-def plot_bracket(arrays: dict, axis_names, reference=None, labels=None, title: str = ""
-                 ) -> Figure:
-    """Both basins on a 2-D slice: ``arrays`` holds the axes (``axis_names``, two 1-D
-    arrays), ``mask`` (optimistic), ``lower`` (pessimistic) and optionally ``witnessed``
-    (points with a simulated witness), bool of the axes' shape; the reference (same shape)
-    is shaded, the boundaries are drawn as contours."""
+def wrap_title(title: str, width_in: float, fontsize: float) -> str:
+    """``title`` with each line wrapped to fit ``width_in`` inches at ``fontsize`` points
+    (a character taken as 0.6 em wide), so no line runs past the figure's edge."""
+    chars = max(20, int(width_in * 72 / (0.6 * fontsize)))
+    return "\n".join(textwrap.fill(line, chars) for line in str(title).split("\n"))
+
+
+def plot_bracket(arrays: dict, axis_names, reference=None, labels=None, title: str = "",
+                 grid_cells: dict | None = None) -> Figure:
+    """Both basins on a 2-D slice of cells (docs/transitions.md; no thesis figure: the
+    thesis learns, it builds no table): ``arrays`` holds the axes (``axis_names``, two 1-D
+    arrays: the centres of the slice's cells), ``mask`` (optimistic: some sampled successor
+    path reaches the goal), ``lower`` (pessimistic: every one does) and optionally
+    ``witnessed`` (cells with a simulated witness), bool of the axes' shape; the reference
+    (same shape) is shaded. Each basin is its edge drawn as a line with its inside hatched
+    in the line's colour. The legend counts the slice's points inside each basin and, where
+    ``grid_cells`` gives them (``{"mask": int, "lower": int, "total": int}``: cells of the
+    whole grid in each basin, as ``jaxbasin basin`` prints them), its cells."""
     a0, a1 = (np.asarray(arrays[n]) for n in axis_names)
-    fig = Figure(figsize=(5.4, 4.8), constrained_layout=True)
+    fig = Figure(figsize=(5.6, 5.2), constrained_layout=True)
     ax = fig.add_subplot()
+    n = a0.size * a1.size
+    grid_cells = grid_cells or {}
     if reference is not None:
         ax.contourf(a0, a1, np.asarray(reference, float).T, levels=[0.5, 1.5],
                     colors=["#c8dcf0"])
-    for key, colour, style, name in (("mask", "#d62728", "solid", "optimistic"),
-                                     ("lower", "#2ca02c", "solid", "pessimistic"),
-                                     ("witnessed", "#1f3a93", "dashed",
-                                      "witnessed (simulated)")):
+    for key, colour, style, hatch, name in (
+            ("mask", "#d62728", "solid", "//", "optimistic basin"),
+            ("lower", "#2ca02c", "solid", "\\\\", "pessimistic basin"),
+            ("witnessed", "#1f3a93", "dashed", None, "witnessed (simulated)")):
         if key not in arrays:
             continue
         m = np.asarray(arrays[key], float)
         if 0 < m.sum() < m.size:
             ax.contour(a0, a1, m.T, levels=[0.5], colors=[colour], linewidths=1.6,
                        linestyles=style)
-        ax.plot([], [], color=colour, linestyle=style, label=f"{name} ({int(m.sum())} points)")
+        if hatch and m.any():
+            cs = ax.contourf(a0, a1, m.T, levels=[0.5, 1.5], colors="none", hatches=[hatch])
+            cs.set_edgecolor(colour)
+            cs.set_linewidth(0)
+        where = ("all of the slice" if m.all() else "empty on the slice" if not m.any()
+                 else "inside the line" + (", hatched" if hatch else ""))
+        ax.fill([], [], facecolor="none", edgecolor=colour, hatch=hatch, linestyle=style,
+                lw=1.6, label=f"{name}: {where}\n{int(m.sum()):,} of {n:,} slice points"
+                              + (f"; {grid_cells[key]:,} of {grid_cells['total']:,} grid "
+                                 "cells" if key in grid_cells else ""))
     if reference is not None:
-        ax.fill([], [], color="#c8dcf0", label="reference")
+        r = np.asarray(reference, bool)
+        ax.fill([], [], color="#c8dcf0",
+                label=f"reference: shaded\n{int(r.sum()):,} of {r.size:,} slice points")
     labels = labels or list(axis_names)
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
-    ax.set_title(title, fontsize=9)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=2, fontsize=8,
+    ax.set_title(wrap_title(title, 5.2, 9), fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=2, fontsize=7,
               frameon=False)
     return fig
 

@@ -155,11 +155,15 @@ def learn_footprint(problem, counts, passive: bool) -> dict:
 
 
 def check_learn_size(option: str, text: str, counts, footprint: dict, batch: int,
-                     what: str = "grid") -> None:
-    """Refuse a table the engine cannot index (int32) or the machine cannot hold.
+                     what: str = "grid", batch_text: str | None = None) -> None:
+    """Refuse a table the engine cannot index (int32) or the machine cannot hold, blaming the
+    option that drives the size.
 
-    ``counts`` are the grid's cells per axis, ``text`` the option value as typed; the message
-    says how large the run would be and which grid fits."""
+    ``counts`` are the grid's cells per axis, ``text`` the grid option's value as typed;
+    ``batch`` the episode slots and ``batch_text`` the ``--batch`` value as typed (None: the
+    problem's default). When the slots (``SLOT_BYTES`` each) need more than the tables and
+    the read-out together, the message names ``--batch`` and the batch that fits; otherwise
+    it names ``option`` and the grid that fits."""
     entries = footprint["entries"]
     if footprint["cells"] > INT32_MAX or entries > INT32_MAX:
         fit = fitting_counts(counts, INT32_MAX / entries)
@@ -167,17 +171,29 @@ def check_learn_size(option: str, text: str, counts, footprint: dict, batch: int
             f"{option} {text}: {footprint['cells']:,} cells x {footprint['actions']} actions "
             f"= {entries:,} table entries, more than the engine's int32 indices allow "
             f"({INT32_MAX:,}); a {what} of about {','.join(map(str, fit))} fits")
-    need = TABLE_COPIES * footprint["table_bytes"] + footprint["readout_bytes"] + \
-        SLOT_BYTES * batch
+    grid_bytes = TABLE_COPIES * footprint["table_bytes"] + footprint["readout_bytes"]
+    slot_bytes = SLOT_BYTES * batch
+    need = grid_bytes + slot_bytes
     have = available_memory()
-    if have is not None and need > have:
-        budget = max(have - SLOT_BYTES * batch - footprint["readout_bytes"], 1)
-        fit = fitting_counts(counts, budget / (TABLE_COPIES * footprint["table_bytes"]))
+    if have is None or need <= have:
+        return
+    if slot_bytes > grid_bytes:
+        shown = f"--batch {batch_text}" if batch_text is not None else \
+            f"the default batch {batch:,}"
+        fit_batch = (have - grid_bytes) // SLOT_BYTES
+        fits = (f"a --batch of about {fit_batch:,} fits" if fit_batch >= 1 else
+                f"no batch fits next to the {what}'s {format_bytes(grid_bytes)}")
         raise ValueError(
-            f"{option} {text}: the table alone is {format_bytes(footprint['table_bytes'])} "
-            f"and learning needs about {format_bytes(need)}, but this machine has "
-            f"{format_bytes(have)} available; a {what} of about "
-            f"{','.join(map(str, fit))} fits")
+            f"{shown}: {batch:,} episode slots need about {format_bytes(slot_bytes)} "
+            f"({SLOT_BYTES} bytes each) and learning about {format_bytes(need)} in all, but "
+            f"this machine has {format_bytes(have)} available; {fits}")
+    budget = max(have - slot_bytes - footprint["readout_bytes"], 1)
+    fit = fitting_counts(counts, budget / (TABLE_COPIES * footprint["table_bytes"]))
+    raise ValueError(
+        f"{option} {text}: the table alone is {format_bytes(footprint['table_bytes'])} "
+        f"and learning needs about {format_bytes(need)}, but this machine has "
+        f"{format_bytes(have)} available; a {what} of about "
+        f"{','.join(map(str, fit))} fits")
 
 
 def check_bytes(option: str, text: str, need: int, what: str, fits: str) -> None:

@@ -145,9 +145,48 @@ def load_problem_files(paths) -> None:
         sys.path.insert(0, str(path.parent))  # its dynamics file next to it
         try:
             spec.loader.exec_module(module)
+        except Exception as err:
+            sys.modules.pop(name, None)
+            raise ProblemFileError(_broken_file_line(raw, path, err)) from err
         finally:
             sys.path.remove(str(path.parent))
         _LOADED_FILES.append(str(path))
+
+
+class ProblemFileError(ValueError):
+    """A problem file (or system package) that cannot be loaded: a syntax error, a missing
+    import, an exception while it runs. The message is one line naming the file, the line
+    and the error; the original exception is its ``__cause__`` (``jaxbasin --debug`` prints
+    its traceback)."""
+
+
+def _broken_file_line(raw: str, path: Path, err: BaseException) -> str:
+    """'problem file RAW, line N: ErrorType: message' for ``err`` raised while loading
+    ``path`` (a file, or a package folder: then the file of the package where it was
+    raised). The line is the syntax error's, else the deepest frame inside ``path``."""
+    where, line = None, None
+    if isinstance(err, SyntaxError) and err.filename:
+        where, line = err.filename, err.lineno
+    else:
+        tb = err.__traceback__
+        while tb is not None:
+            frame_file = tb.tb_frame.f_code.co_filename
+            try:
+                inside = Path(frame_file).resolve().is_relative_to(path)
+            except (OSError, ValueError):
+                inside = False
+            if inside:
+                where, line = frame_file, tb.tb_lineno
+            tb = tb.tb_next
+    shown = raw
+    if where is not None and Path(where).resolve() != path:
+        shown = str(Path(raw) / Path(where).resolve().relative_to(path)) \
+            if path.is_dir() else where
+    message = (err.msg if isinstance(err, SyntaxError) else str(err)).strip()
+    message = message.splitlines()[0] if message else "(no message)"
+    at = f", line {line}" if line is not None else ""
+    return (f"problem file {shown}{at}: {type(err).__name__}: {message} (--problems / "
+            f"{ENV_VAR}; jaxbasin --debug shows the traceback)")
 
 
 def _load_system_package(path: Path, raw: str) -> None:
@@ -161,5 +200,10 @@ def _load_system_package(path: Path, raw: str) -> None:
         name, path / "__init__.py", submodule_search_locations=[str(path)])
     package = importlib.util.module_from_spec(spec)
     sys.modules[name] = package
-    spec.loader.exec_module(package)
-    importlib.import_module(f"{name}.problem")
+    try:
+        spec.loader.exec_module(package)
+        importlib.import_module(f"{name}.problem")
+    except Exception as err:
+        for loaded in [m for m in sys.modules if m == name or m.startswith(name + ".")]:
+            sys.modules.pop(loaded, None)
+        raise ProblemFileError(_broken_file_line(raw, path, err)) from err

@@ -37,6 +37,16 @@ def _time(record: dict) -> str:
     return f"{record['seconds']:.1f} s" + ("" if cpu is None else f" / {cpu:.1f} s")
 
 
+def command_text(command: str) -> str:
+    """A command as report text: the shell line in a `code` span and a remark the entry
+    appends in parentheses (``jaxbasin reproduce --only x (benchmarks/x.py adds …)``)
+    outside it, so that what the span holds can be pasted into a shell."""
+    m = re.fullmatch(r"(.*?\S)\s+\((.*)\)", str(command).strip(), flags=re.S)
+    if m is None:
+        return f"`{command}`"
+    return f"`{m.group(1)}` ({m.group(2)})"
+
+
 def verdict(record: dict) -> str:
     """One line on an experiment's ground truth: how many criteria hold, or why it has none
     (or that it failed)."""
@@ -71,7 +81,7 @@ def report_blocks(record: dict) -> list[tuple]:
         blocks.append(("p", "**Interrupted:** the experiments after the last one listed did "
                             "not run."))
     rows = [[r["figure"], f"{r['title']} ({r['section']})", r.get("headline", "—"),
-             verdict(r), _time(r), f"`{r['command']}`"]
+             verdict(r), _time(r), command_text(r["command"])]
             for r in record["experiments"]]
     blocks.append(("table", ["figure", "experiment (thesis §)", "our number",
                              "ground truth", "time (wall / CPU)", "full-size command"], rows))
@@ -104,7 +114,7 @@ def _experiment_blocks(r: dict) -> list[tuple]:
         out.append(("p", f"**No ground truth.** {r['no_reference']}"))
     quick = f" Quick sizes: {r['quick']}." if r.get("quick") else ""
     out.append(("p", f"**Run time** {_time(r)} (wall clock / CPU, compiling included)."
-                     f"{quick} **Rerun at full size:** `{r['command']}`"))
+                     f"{quick} **Rerun at full size:** {command_text(r['command'])}"))
     out += [("img", path, f"{r['figure']}: {Path(path).name}") for path in r["figures"]]
     return out
 
@@ -184,5 +194,5 @@ def write_report(record: dict, out) -> list[str]:
     return [str(out / name) for name in REPORT_FILES]
 
 
-__all__ = ["REPORT_FILES", "report_blocks", "to_html", "to_markdown", "verdict",
+__all__ = ["REPORT_FILES", "command_text", "report_blocks", "to_html", "to_markdown", "verdict",
            "write_report"]

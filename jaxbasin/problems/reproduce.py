@@ -425,6 +425,15 @@ def _run_pooled(entries, out, quick, jobs, on_event):
         pool.shutdown(wait=not todo and not running, cancel_futures=True)
 
 
+def planned(only=None, systems=None, quick: bool = False):
+    """(the entries a run of these options runs, the entries it leaves out): ``opt_in``
+    ones, and ``full_only`` ones at ``quick``, are left out unless ``only`` names them."""
+    entries = reproductions(only, systems)
+    left_out = [] if only is not None else [e for e in entries
+                                            if e.opt_in or (quick and e.full_only)]
+    return [e for e in entries if e not in left_out], left_out
+
+
 def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1,
               systems=None) -> dict:
     """Run the entries (all, those of the problems named in ``systems``, and of those the
@@ -444,10 +453,7 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1,
     finished experiments are kept (``interrupted`` True)."""
     from jaxbasin.problems.registry import names
 
-    entries = reproductions(only, systems)
-    left_out = [] if only is not None else [e for e in entries
-                                            if e.opt_in or (quick and e.full_only)]
-    entries = [e for e in entries if e not in left_out]
+    entries, left_out = planned(only, systems, quick)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -503,6 +509,6 @@ def left_out_notes(entries, quick: bool) -> list[tuple[str, str]]:
 
 __all__ = ["NOT_REPRODUCED", "Check", "Outcome", "Reproduction", "at_least", "basin_checks",
            "basin_scores", "bracket_scores", "learn_numbers", "learn_run", "learn_settings",
-           "left_out_notes", "owned_reproductions", "replace_fields", "reproduce",
+           "left_out_notes", "owned_reproductions", "planned", "replace_fields", "reproduce",
            "reproduction_systems", "reproductions", "run_one", "save_png", "sweep_run",
            "within"]

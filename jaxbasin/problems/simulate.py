@@ -1,6 +1,9 @@
 """What every ``jaxbasin simulate SYSTEM`` plan shares (thesis §2.4.1, Moreau time-stepping):
 the ``--dt``/``--t-final``/``--out`` options as data, their checks, ``--state`` parsing, and
-writing a run (``trajectory.npz``, a JSON file of settings, figures).
+writing a run. Every simulate command writes the same files in the same format:
+``OUT/trajectory.npz`` (the arrays), ``OUT/summary.json`` (the settings and what the run
+did: strict JSON, indented by 2, written by ``write_summary``, which prints the same JSON on
+stdout) and its figures (PNG).
 
 A system's simulate plan (``CommandPlan``, declared in its package) names its options and
 its ``run(problem, args)``; a run of the contact-trajectory kind (the walkers of issue 15:
@@ -15,7 +18,6 @@ its ``run(problem, args)``; a run of the contact-trajectory kind (the walkers of
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -113,10 +115,19 @@ def save_figures(out: Path, figures: Mapping[str, object]) -> None:
         fig.savefig(out / name, dpi=FIGURE_DPI)
 
 
-def write_plain_json(path: Path, obj, indent: int | None = 2) -> None:
-    """``obj`` as JSON in ``path`` with ``json.dumps`` as it is (the simulate commands' files;
-    ``jaxbasin.core.jsonio.write_json`` writes strict JSON atomically)."""
-    path.write_text(json.dumps(obj, indent=indent))
+SUMMARY = "summary.json"
+
+
+def write_summary(out: Path, summary: Mapping) -> Path:
+    """``out/summary.json``: ``summary`` as strict JSON indented by 2 (NaN and inf become
+    null; ``jaxbasin.core.jsonio.write_json``), the same text printed on stdout; returns the
+    path. Every ``jaxbasin simulate`` writes its summary this way."""
+    from jaxbasin.core.jsonio import dumps, write_json
+
+    path = out / SUMMARY
+    write_json(path, summary)
+    print(dumps(summary))
+    return path
 
 
 def contact_arrays(run: Mapping) -> dict[str, np.ndarray]:
@@ -127,7 +138,7 @@ def contact_arrays(run: Mapping) -> dict[str, np.ndarray]:
 
 
 def contact_settings(name: str, args, system, data: Mapping[str, np.ndarray]) -> dict:
-    """``settings.json`` of a contact-trajectory run: the system, ``dt``, ``t_final``, the
+    """``summary.json`` of a contact-trajectory run: the system, ``dt``, ``t_final``, the
     start state (2 dof,) and its names, steps, the contacts' names, unsolved steps and the
     largest residual."""
     return {"system": name, "dt": args.dt, "t_final": args.t_final,
@@ -144,7 +155,7 @@ def run_contact_trajectory(problem, args, *, simulate: Callable,
     ``--t-final`` and ``--state``, runs ``simulate(system, state, dt, t_final) -> (run,
     figure)`` (``run`` holds ``CONTACT_ARRAYS``; ``state`` is ``(q, v)`` or None for the
     system's default start) on ``problem.system()``, and writes ``OUT/trajectory.npz``,
-    ``OUT/settings.json`` (``contact_settings``) and ``OUT/walk.png``."""
+    ``OUT/summary.json`` (``contact_settings``, ``write_summary``) and ``OUT/walk.png``."""
     check_span(args, max_steps)
     system = problem.system()
     state = parse_state(args.state, system)
@@ -153,8 +164,6 @@ def run_contact_trajectory(problem, args, *, simulate: Callable,
     data = contact_arrays(run)
     save_trajectory(out, data)
     save_figures(out, {"walk.png": fig})
-    settings = contact_settings(problem.name, args, system, data)
-    write_plain_json(out / "settings.json", settings)
-    print(json.dumps(settings))
-    print(f"wrote {out / 'trajectory.npz'}, settings.json and walk.png in {out}")
+    write_summary(out, contact_settings(problem.name, args, system, data))
+    print(f"wrote {out / 'trajectory.npz'}, {SUMMARY} and walk.png in {out}")
     return 0

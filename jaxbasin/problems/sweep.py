@@ -91,8 +91,9 @@ def sweep(system: str, grids=None, episodes_per_cell: int | None = None, seed: i
 
 
 def sweep_curves(rows: list[SweepRow]) -> dict:
-    """``plot_sweep``'s data: cell sizes (R,) and per score ("iou", "precision", "recall")
-    its values (R,)."""
+    """``plot_sweep``'s data: cell sizes (R,), cells in each grid (R,), the grids' counts
+    per axis (R lists) and per score ("iou", "precision", "recall") its values (R,)."""
     return {"cell_size": np.array([r.cell_size for r in rows]),
+            "cells": np.array([r.cells for r in rows]), "grid": [list(r.grid) for r in rows],
             **{k: np.array([getattr(r, k) for r in rows]) for k in ("iou", "precision",
                                                                       "recall")}}

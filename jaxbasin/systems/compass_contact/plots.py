@@ -10,33 +10,86 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
+
+
+def _label_log_axis(axis, values) -> None:
+    """Major ticks of a log axis at the given values, written plainly ("0.002"), no minor
+    labels: a range under a decade otherwise gets one labelled tick, or crowded ones."""
+    values = np.unique(np.asarray(values, float)[np.isfinite(values)])
+    axis.set_major_locator(FixedLocator(values))
+    axis.set_major_formatter(FixedFormatter([f"{v:.2g}" for v in values]))
+    axis.set_minor_locator(NullLocator())
+
+
+def _nice_ticks(lo: float, hi: float) -> np.ndarray:
+    """At least three round values in [lo, hi] (0 < lo < hi): 1-2-5 per decade, or 1-9
+    per decade where 1-2-5 gives fewer than three."""
+    decades = range(int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi))) + 1)
+    for subs in ((1, 2, 5), (1, 1.5, 2, 3, 4, 5, 6, 7, 8, 9)):
+        inside = [m * 10.0 ** e for e in decades for m in subs if lo <= m * 10.0 ** e <= hi]
+        if len(inside) >= 3:
+            return np.asarray(inside)
+    return np.geomspace(lo, hi, 3)
 
 
 def plot_map_convergence(conv: dict) -> Figure:
-    """Left: the time-stepped step map against the ODE walker's, θ and θ' just after the
-    next strike, per start point, for each dt. Right: the largest difference against dt
-    on log-log axes with a first-order guide (the fitted slope in the title)."""
-    fig = Figure(figsize=(10, 4), layout="constrained")
+    """Left: the step map on the double-stance slice (θ, θ'): each start point, joined by a
+    grey line to where the ODE walker's next strike takes it, and the time-stepped walker's
+    after-strike states for each dt (marker size falls with dt, so coinciding markers stay
+    visible); start points that fall in the ODE model (no strike) are crosses, and the title
+    counts them. Right: the largest and mean difference ``|Δθ| + |Δθ'|`` against dt on
+    log-log axes with a first-order guide; the fitted order and the foot mass β are in the
+    title. ``conv``: ``gait.map_convergence``."""
+    fig = Figure(figsize=(11, 4.4), layout="constrained")
     left, right = fig.subplots(1, 2)
     ode = conv["ode"]
     ok = ode["status"] == 1
-    left.plot(ode["theta"][ok], ode["dtheta"][ok], "ko", mfc="none", ms=8, label="ODE walker")
-    for dt, m in zip(conv["dt"], conv["contact"], strict=True):
+    th0, dth0 = np.asarray(conv["theta0"]), np.asarray(conv["dtheta0"])
+    for k in np.flatnonzero(ok):
+        left.plot([th0[k], ode["theta"][k]], [dth0[k], ode["dtheta"][k]], "-", color="0.75",
+                  lw=0.8, zorder=1)
+    left.plot(th0[ok], dth0[ok], "^", color="0.45", ms=5,
+              label="start point (strikes: line to its image)")
+    if (~ok).any():
+        left.plot(th0[~ok], dth0[~ok], "x", color="tab:red", ms=7,
+                  label="start point that falls (no strike, ODE model)")
+    left.plot(ode["theta"][ok], ode["dtheta"][ok], "ko", mfc="none", ms=11,
+              label="ODE walker: state after the strike")
+    n = len(conv["dt"])
+    for i, (dt, m) in enumerate(zip(conv["dt"], conv["contact"], strict=True)):
         sel = ok & (m["status"] == 1)
-        left.plot(m["theta"][sel], m["dtheta"][sel], ".", label=f"time-stepped, dt = {dt:g}")
-    left.set_xlabel("θ after the strike (rad)")
-    left.set_ylabel("θ' after the strike (rad/τ)")
-    left.legend(fontsize=7)
-    left.set_title("step map from the same double-stance states")
+        left.plot(m["theta"][sel], m["dtheta"][sel], "o", ms=8 - 5 * i / max(n - 1, 1),
+                  mfc="none" if i < n - 1 else None, mew=1.2,
+                  label=f"time-stepped, dt = {dt:g} τ")
+    left.set_xlabel("θ, stance-leg angle in double stance (rad)")
+    left.set_ylabel("θ', its rate (rad/τ)")
+    left.legend(fontsize=7, loc="best")
+    left.set_title(f"step map: {int(ok.sum())} of {ok.size} start points strike, "
+                   f"{int((~ok).sum())} fall (ODE model)", fontsize=10)
     dts, err = np.asarray(conv["dt"]), np.asarray(conv["error"])
-    right.loglog(dts, err, "o-", label="max |Δθ| + |Δθ'|")
+    right.loglog(dts, err, "o-", label="largest |Δθ| + |Δθ'| over the striking points")
+    shown = [err]
     if "mean_error" in conv:
-        right.loglog(dts, conv["mean_error"], "s-", label="mean")
-    right.loglog(dts, err[-1] * dts / dts[-1], "k--", lw=0.8, label="first order")
-    right.set_xlabel("dt (τ)")
-    right.set_ylabel("difference to the ODE walker")
+        right.loglog(dts, conv["mean_error"], "s-", label="mean over them")
+        shown.append(np.asarray(conv["mean_error"]))
+    guide = err[-1] * dts / dts[-1]
+    right.loglog(dts, guide, "k--", lw=0.8, label="first order (∝ dt)")
+    shown.append(guide)
+    _label_log_axis(right.xaxis, dts)
+    values = np.concatenate(shown)
+    values = values[np.isfinite(values) & (values > 0)]
+    if values.size:
+        lo, hi = values.min(), values.max()
+        right.set_ylim(lo / 1.3, hi * 1.3)
+        _label_log_axis(right.yaxis, _nice_ticks(lo / 1.3, hi * 1.3))
+    right.set_xlabel("time step dt (τ = sqrt(l/g))")
+    right.set_ylabel("difference to the ODE walker (rad + rad/τ)")
     right.legend(fontsize=8)
-    right.set_title(f"slope {conv['slope']:.2f}, β = {conv['leg_mass']:g}")
+    right.set_title(f"fitted order {conv['slope']:.2f} (first order: 1); foot mass "
+                    f"β = m/M = {conv['leg_mass']:g}", fontsize=10)
+    fig.suptitle("three-contact compass walker: the time-stepped step map against the ODE "
+                 "walker's (docs/compass_contact.md)", fontsize=11)
     return fig
 
 
@@ -53,8 +106,8 @@ def plot_walk(run: dict, every: int = 50) -> Figure:
     top.plot(run["hip"][:, 0], run["hip"][:, 1], "C0", lw=1, label="hip")
     top.axhline(0.0, color="k", lw=0.8)
     top.set_aspect("equal")
-    top.set_xlabel("x along the slope (l)")
-    top.set_ylabel("y (l)")
+    top.set_xlabel("distance along the slope (leg lengths l)")
+    top.set_ylabel("height above the slope (l)")
     top.legend(fontsize=8)
     names = ("stance foot", "swing foot", "hip")
     for i, name in enumerate(names):
@@ -63,7 +116,10 @@ def plot_walk(run: dict, every: int = 50) -> Figure:
                             color=f"C{i}", label=name)
     bottom.set_yticks([0.5, 1.5, 2.5], names)
     bottom.set_xlabel("t (τ)")
-    bottom.set_title("closed contacts (bits of the time-stepper's bitmask)")
+    bottom.set_title("closed contacts (bits of the time-stepper's bitmask)", fontsize=9)
+    top.set_title(f"three-contact compass walker: {len(run['t']) - 1} time steps over "
+                  f"{run['t'][-1] - run['t'][0]:.1f} τ (τ = sqrt(l/g))\nstick figure "
+                  f"(stance foot, hip, swing foot) every {every} steps", fontsize=10)
     return fig
 
 

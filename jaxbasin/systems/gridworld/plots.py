@@ -29,7 +29,8 @@ def plot_gridworld(value, move, goal, eps: float = 0.01, system: str = "gridworl
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 4.6))
     cmap = plt.get_cmap("viridis").with_extremes(bad=NEVER_CREDITED)
     im = a1.imshow(shown, cmap=cmap)
-    fig.colorbar(im, ax=a1, label="max_a Q(s, a)", shrink=0.85)
+    fig.colorbar(im, ax=a1, label="learned value of the cell: max over actions of Q\n"
+                 f"(discounted goal reward, no unit; grey: <= eps = {eps:g})", shrink=0.85)
     a1.add_patch(plt.Rectangle((goal[1] - 0.5, goal[0] - 0.5), 1, 1, color=GOAL_COLOUR))
     lo, hi = (np.nanmin(shown), np.nanmax(shown)) if credited.any() else (0.0, 1.0)
     for r in range(rows):

@@ -202,7 +202,7 @@ def connect_report(out: dict) -> list[str]:
                  f"({out['mtable_bytes_xdx_256']:,} for the thesis's 256 x 256 (x, x') "
                  f"grid); cache {out['cache_dir']}")
     if out["figures"]:
-        lines.append("figures: " + ", ".join(out["figures"]))
+        lines.append(f"figures ({out['figure_seconds']:.1f} s): " + ", ".join(out["figures"]))
     return lines
 
 

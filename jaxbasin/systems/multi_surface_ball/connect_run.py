@@ -124,9 +124,16 @@ def run_connect(setup, sequence, cyclic: bool, out, figures: bool = True,
     tables, info = load_or_learn(setup, pairs, out, log)
     res = connect(setup, pairs, tables, cyclic)
     m_bytes = int(next(iter(tables.values())).nbytes)
+    import time
+
+    t0 = time.perf_counter()
+    if figures and log is not None:
+        log("drawing the figures (the switch basins are simulated on a grid; "
+            "--no-figures skips them) ...")
     paths = save_connect_figures(setup, res, out) if figures else []
     return {
         "figures": paths,
+        "figure_seconds": time.perf_counter() - t0,
         "possible": bool(res["possible"]) if res["possible"] is not None else None,
         "verdict": res["verdict"],
         "reason": res["reason"],

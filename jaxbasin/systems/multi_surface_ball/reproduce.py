@@ -61,7 +61,8 @@ def _connect(quick: bool, out: Path) -> Outcome:
                         "min_switch_heights": [r["min_switch_height"] for r in res["subtasks"]],
                         "exact": [r[0] if r else None for r in oracle["reduced"]],
                         "learned": res["learned"], "mtable_bytes": res["mtable_bytes"]}
-        figures += res["figures"]
+        # connect also draws Fig. 6.5, which the bouncing-ball entry shows: not twice
+        figures += [f for f in res["figures"] if Path(f).name != "bouncing_ball.png"]
         settings[law] = res["settings"]
     heights = {law: "/".join(f"{h:.2f}" for h in numbers[law]["min_switch_heights"])
                for law in numbers}

@@ -20,13 +20,16 @@ _SEVEN_LINK_LINES = (("hip", "shoulder"), ("hip", "knee1"), ("hip", "knee2"),
 
 def plot_stick_strip(run: dict, contact_names, n_frames: int = 8, spacing: float = 0.8
                      ) -> Figure:
-    """A strip of stick figures from ``simulate_multilink`` output (``points`` (n, nc, 2),
-    ``t``), ``n_frames`` evenly spaced in time, each shifted by ``spacing`` m; closed
-    contacts are drawn filled."""
+    """A strip of stick figures from ``simulate_multilink`` output (``points`` (n, nc, 2)
+    in m, ``t`` in s), ``n_frames`` evenly spaced in time (thesis §2.3.2–2.3.3), each
+    shifted right by ``spacing`` m after the previous one so that they do not overlap: the
+    horizontal axis is no position, so it has no ticks; each figure keeps its true size (a
+    0.5 m scale bar; heights in m) and is labelled with its time under the ground line;
+    closed contacts are drawn filled."""
     names = list(contact_names)
     pts, t, closed = run["points"], run["t"], run["contacts"]
     lines = _SEVEN_LINK_LINES if "heel1" in names else _FOUR_LINK_LINES
-    fig = Figure(figsize=(10, 3.2))
+    fig = Figure(figsize=(10, 3.4), layout="constrained")
     ax = fig.add_subplot()
     idx = np.linspace(0, len(t) - 1, n_frames).round().astype(int)
     for j, k in enumerate(idx):
@@ -44,13 +47,22 @@ def plot_stick_strip(run: dict, contact_names, n_frames: int = 8, spacing: float
         ax.scatter(p[c, 0], p[c, 1], s=18, c="tab:red", zorder=3)
         ax.scatter(p[~c, 0], p[~c, 1], s=12, facecolors="none", edgecolors="tab:blue",
                    zorder=3)
-        ax.text(p[names.index("hip"), 0], -0.12, f"{t[k]:.2f} s", ha="center", fontsize=7)
+        ax.text(p[names.index("hip"), 0], -0.06, f"t = {t[k]:.2f} s", ha="center",
+                va="top", fontsize=7)
     ax.axhline(0.0, color="0.5", lw=1)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m; frames shifted)")
-    ax.set_ylabel("y (m)")
-    ax.set_title("closed contacts filled red, open hollow blue")
-    fig.tight_layout()
+    ax.set_xticks([])
+    ax.set_xlabel(f"frames in time order, left to right, each shifted {spacing:g} m "
+                  "(the horizontal axis is no position)")
+    ax.set_ylim(-0.36, None)
+    x0 = ax.get_xlim()[0] + 0.05
+    ax.plot([x0, x0 + 0.5], [-0.29, -0.29], "k-", lw=2)
+    ax.text(x0 + 0.55, -0.29, "0.5 m", ha="left", va="center", fontsize=7)
+    ax.set_ylabel("height (m)")
+    walker = "seven-link walker (thesis Fig. 2.4)" if "heel1" in names else (
+        "four-link walker (thesis Fig. 2.3)")
+    ax.set_title(f"{walker}, {n_frames} frames over {t[-1] - t[0]:.2f} s: closed "
+                 "contacts filled red, open hollow blue", fontsize=10)
     return fig
 
 
@@ -102,7 +114,8 @@ def plot_push_learning_curve(curve) -> Figure:
     fig = Figure(figsize=(5, 3))
     ax = fig.add_subplot()
     ax.plot(np.asarray(curve))
-    ax.set_xlabel("batch of episodes")
-    ax.set_ylabel("mean return")
+    ax.set_xlabel("batch of finished episodes (in order)")
+    ax.set_ylabel("mean return per episode")
+    ax.set_title("four-link push recovery: learning curve", fontsize=9)
     fig.tight_layout()
     return fig

@@ -11,10 +11,9 @@ against the exact solution for dt = 4, 2, 1, 0.5 ms). Units: m, s.
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
+from jaxbasin.core.jsonio import write_json
 from jaxbasin.core.system import RUNNING
 from jaxbasin.problems.problem import CommandPlan, Option
 from jaxbasin.problems.simulate import (
@@ -23,7 +22,7 @@ from jaxbasin.problems.simulate import (
     save_figures,
     save_trajectory,
     time_span_options,
-    write_plain_json,
+    write_summary,
 )
 
 DEFAULT_OUT = "runs/two-carts"
@@ -42,7 +41,8 @@ def check_simulate_args(args) -> None:
 def run_summary(args, data: dict) -> dict:
     """``summary.json`` without the errors: the settings, steps, total impulse, largest
     residual and unsolved steps."""
-    return {"dt": args.dt, "t_final": args.t_final, "dtype": args.dtype,
+    return {"system": "two-carts", "dt": args.dt, "t_final": args.t_final,
+            "dtype": args.dtype,
             "steps": int(data["t"].size - 1),
             "impulse_total": float(data["impulse"].sum()),
             "max_residual": float(data["residual"].max()),
@@ -72,13 +72,12 @@ def run_simulate(problem, args) -> int:
         study = convergence_study(CONVERGENCE_DTS, args.t_final, dtype="float64",
                                   exact=exact)
         figures["convergence.png"] = plots.plot_convergence(study)
-        write_plain_json(out / "convergence.json",
+        write_json(out / "convergence.json",
                    {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                     for k, v in study.items()})
     save_figures(out, figures)
-    write_plain_json(out / "summary.json", summary)
-    print(json.dumps(summary, indent=2))
-    print(f"wrote {out / 'trajectory.npz'} and {', '.join(figures)} in {out}")
+    write_summary(out, summary)
+    print(f"wrote {out / 'trajectory.npz'}, summary.json and {', '.join(figures)} in {out}")
     return 0
 
 

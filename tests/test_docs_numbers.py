@@ -1,0 +1,128 @@
+"""The numbers README.md, docs/*.md and benchmarks/RESULTS.md quote from runs are the numbers
+in the results files those runs wrote (issue 27), so a stale claim fails here.
+
+The files are committed under ``docs/results/``, each written by the command named in its
+test (not edited by hand):
+
+- ``reproduce_quick.json``: ``jaxbasin reproduce --quick`` (its ``reproduce.json``);
+- ``sweep_cubic.json``: ``jaxbasin sweep cubic --json`` (the default sweep, which is also
+  the ``sweep-cubic`` entry of a full ``jaxbasin reproduce``).
+
+Each quoted number is read from the markdown with a regular expression and compared with the
+file's value rounded to the digits quoted. Rerunning a command and committing its new file
+makes every quote of it that no longer matches fail, naming the page and the quote.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+
+
+def load(name: str):
+    return json.loads((RESULTS / name).read_text())
+
+
+def page(name: str) -> str:
+    """The markdown page with its lines joined (a quote may wrap)."""
+    return re.sub(r"\s+", " ", (ROOT / name).read_text())
+
+
+def quoted(text: str, pattern: str, where: str) -> re.Match:
+    m = re.search(pattern, text)
+    assert m, f"{where}: the quote /{pattern}/ is gone; update this test with the page"
+    return m
+
+
+def same(quote: str, value: float, where: str) -> None:
+    """``quote`` (e.g. '0.988', '161') equals ``value`` rounded to the quote's decimals."""
+    decimals = len(quote.split(".")[1]) if "." in quote else 0
+    assert f"{value:.{decimals}f}" == quote, \
+        f"{where}: quotes {quote}, the results file says {value:.{decimals + 2}f}"
+
+
+def test_same_checks_the_digits_quoted():
+    same("0.988", 0.98849, "x")
+    same("161", 160.6, "x")
+    for quote, value in (("0.91", 0.988), ("161", 162.6), ("0.980", 0.9806)):
+        with pytest.raises(AssertionError):
+            same(quote, value, "x")
+
+
+def test_readme_reproduce_quick_time_and_verdict():
+    """The README's "Time, measured ..." of ``jaxbasin reproduce --quick``: wall clock, CPU
+    seconds, the range of per-experiment seconds and "every criterion met"."""
+    record = load("reproduce_quick.json")
+    assert record["quick"] is True and not record["interrupted"]
+    text = page("README.md")
+    m = quoted(text, r"reproduce --quick`\): \*\*(\d+) s\*\* wall clock \((\d+) s of CPU in "
+                     r"both processes; (\d+)–(\d+) s per experiment[^)]*\), ([^.]*)\.",
+               "README.md")
+    seconds = [r["seconds"] for r in record["experiments"]]
+    same(m[1], record["seconds"], "README.md (reproduce --quick wall clock)")
+    same(m[2], record["cpu_seconds"], "README.md (reproduce --quick CPU seconds)")
+    same(m[3], min(seconds), "README.md (shortest experiment)")
+    same(m[4], max(seconds), "README.md (longest experiment)")
+    checks = [c for r in record["experiments"] for c in r.get("checks", [])]
+    assert all(r["status"] == "ok" for r in record["experiments"])
+    all_met = all(c["ok"] is not False for c in checks)
+    assert ("every criterion met" in m[5]) == all_met, (m[5], [
+        (r["key"], c["what"]) for r in record["experiments"] for c in r.get("checks", [])
+        if c["ok"] is False])
+
+
+def test_cubic_sweep_quotes():
+    """The cubic sweep's IoUs wherever they are quoted: the README's "Does the basin
+    converge" paragraph, its paragraph on the default reproduce run, RESULTS's table."""
+    table = load("sweep_cubic.json")
+    rows = table["rows"]
+    assert [r["grid"][0] for r in rows] == [12, 24, 48, 96]
+    ious = [r["iou"] for r in rows]
+    readme = page("README.md")
+    m = quoted(readme, r"the cubic system[^.]*?IoU (?:rises|goes) from ([\d.]+) to ([\d.]+) "
+                       r"\(12 to 96 cells", "README.md")
+    same(m[1], ious[0], "README.md (cubic sweep, 12 cells)")
+    same(m[2], ious[-1], "README.md (cubic sweep, 96 cells)")
+    m = quoted(readme, r"its IoU on the 96-cell grid \(([\d.]+)\) is not above the 12-cell "
+                       r"grid's \(([\d.]+)\); all four grids lie within ([\d.]+)–([\d.]+)",
+               "README.md")
+    same(m[1], ious[-1], "README.md (default reproduce, 96 cells)")
+    same(m[2], ious[0], "README.md (default reproduce, 12 cells)")
+    same(m[3], min(ious), "README.md (lowest IoU of the sweep)")
+    same(m[4], max(ious), "README.md (highest IoU of the sweep)")
+    assert ious[-1] <= ious[0]  # the README says the finest is not above the coarsest
+    results = (ROOT / "benchmarks" / "RESULTS.md").read_text()
+    for row in rows:
+        name = ",".join(map(str, row["grid"]))
+        pattern = rf"\| {name} \| {row['cells']:,} \|[^\n]*\| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|"
+        assert len(re.findall(pattern, results)) == 1, (name, "one row in RESULTS.md")
+        m = quoted(results, pattern, "benchmarks/RESULTS.md")
+        for quote, key in zip(m.groups(), ("iou", "precision", "recall"), strict=True):
+            same(quote, row[key], f"benchmarks/RESULTS.md (cubic sweep, grid {name}, {key})")
+    assert f"{table['episodes_per_cell']} episodes per cell" in re.sub(r"\s+", " ", results)
+
+
+def test_docs_quote_no_stale_learning_numbers():
+    """docs/learning.md points to the README's table for the walker's measured read-outs
+    instead of repeating them (two copies went stale apart: 0.941 / 0.785 there, 0.95 / 0.77
+    in the README)."""
+    text = page("docs/learning.md")
+    assert "0.941" not in text and "0.785" not in text
+    assert "README's table" in text
+
+
+def test_readme_quotes_its_walker_time_once():
+    """The introduction's learning time of the actuated walker is the table's (they said
+    "about 3 s (1.6 M ep/s)" and 8.1 s)."""
+    text = page("README.md")
+    intro = quoted(text, r"takes ([\d.]+) s of learning here on 2 CPU cores", "README.md")
+    row = quoted(text, r"\| compass walker, actuated, thesis grid \| 5·10\^6 \| ([\d.]+) \|",
+                 "README.md")
+    assert intro[1] == row[1]
+    assert "1.6 million episodes/s" not in text
