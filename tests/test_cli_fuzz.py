@@ -85,7 +85,7 @@ def _systems(rng):
 @pytest.fixture
 def cli(monkeypatch, tmp_path, capsys):
     """``run(argv) -> (status, stderr)`` with the compute entry points stubbed."""
-    import jaxbasin.cli.main as cli_mod
+    import jaxbasin.cli.learn as cli_mod
     import jaxbasin.problems.bench
     import jaxbasin.problems.sweep
     import jaxbasin.systems.multi_surface_ball.connect_run
