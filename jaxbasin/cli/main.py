@@ -103,11 +103,10 @@ def problem_files_in(argv: list[str]) -> str | None:
 
 def _after_globals(argv: list[str]) -> list[str]:
     """``argv`` without the global options before the command."""
-    out, i = [], 0
+    i = 0
     while i < len(argv) and argv[i].startswith("-"):
         i += 2 if argv[i] == "--problems" else 1
-    out = argv[i:]
-    return out
+    return argv[i:]
 
 
 def debug_in(argv: list[str]) -> bool:

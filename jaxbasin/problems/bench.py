@@ -288,7 +288,7 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
             raise ValueError(f"{label} must be a positive integer or None, got {v!r}")
     episodes = plan.episodes if episodes is None else episodes
     if plan.runner is not None:
-        return plan.runner(batches, devices, repeats, episodes=episodes,
+        return plan.runner(batches, devices, repeats, name=name, episodes=episodes,
                            baselines=baselines, horizon=horizon, seed=seed,
                            **{k: v for k, v in options.items() if v is not None})
     per_batch = []

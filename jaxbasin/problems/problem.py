@@ -83,7 +83,8 @@ class BenchPlan:
     ``jaxbasin.baselines.scipy_episodes`` with its ``ScipyTwin``), each returning a dict
     with ``episodes_per_s``, ``episodes``, ``seconds``, ``batch``, ``decisions``;
     scipy_episodes: episodes of the scipy baseline; runner(batches, devices, repeats,
-    episodes=, baselines=, horizon=, seed=, **options) -> record: a benchmark of its own
+    name=, episodes=, baselines=, horizon=, seed=, **options) -> record (``name``: the
+    problem's, for the record and its messages): a benchmark of its own
     in place of the Q engine's (e.g. the multi-surface ball's M-tables; ``setup`` is then
     unused); options: the plan's own options, each an ``Option`` (its command-line flag,
     ``jaxbasin bench --slope``; the keyword is the flag's name, '-' as '_') or a bare

@@ -6,8 +6,6 @@
 
 from __future__ import annotations
 
-from functools import partial
-
 from jaxbasin.problems.problem import BenchPlan, Problem
 from jaxbasin.problems.registry import register
 
@@ -16,10 +14,10 @@ from .dynamics import FourLinkWalker, SevenLinkWalker
 from .reproduce import REPRODUCTIONS
 
 
-def _bench(name, batches, devices, repeats, **kw):
+def _bench(batches, devices, repeats, **kw):
     from .bench import bench_multilink
 
-    return bench_multilink(batches, devices, repeats, name=name, **kw)
+    return bench_multilink(batches, devices, repeats, **kw)
 
 
 FOUR_LINK = register(Problem(
@@ -31,7 +29,7 @@ FOUR_LINK = register(Problem(
                 "with Coulomb friction (§2.3.2, Fig. 2.3; Winter 2009 segments)",
     system=FourLinkWalker,
     engine="simulate",
-    bench=BenchPlan(runner=partial(_bench, "four-link"), batches=(1024,), episodes=2),
+    bench=BenchPlan(runner=_bench, batches=(1024,), episodes=2),
 ))
 
 SEVEN_LINK = register(Problem(
@@ -42,5 +40,5 @@ SEVEN_LINK = register(Problem(
                 "(§2.3.3, Fig. 2.4; Winter 2009 segments)",
     system=SevenLinkWalker,
     engine="simulate",
-    bench=BenchPlan(runner=partial(_bench, "seven-link"), batches=(512,), episodes=1),
+    bench=BenchPlan(runner=_bench, batches=(512,), episodes=1),
 ))
