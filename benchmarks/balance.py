@@ -112,7 +112,7 @@ def main(argv=None) -> int:
 
 
 def evidence_states_figure(out: dict, path: str) -> None:
-    """Per sequence with sampled 'possible' states: the states on the (θ, θ') plane of the
+    """Per sequence with sampled 'possible' states: the states on the (θ, third axis) plane of the
     base grid (cell edges drawn), marked by how the furthest searched sequences ended."""
     import matplotlib
     matplotlib.use("Agg")
@@ -139,7 +139,7 @@ def evidence_states_figure(out: dict, path: str) -> None:
         ax.set_xlim(lo[0] - 0.1, hi[0] + 0.1)
         ax.set_ylim(lo[2] - 0.3, hi[2] + 0.3)
         ax.set_xlabel("θ (rad)")
-        ax.set_ylabel("θ' (rad/τ)")
+        ax.set_ylabel("ρ: θ' between lift-off (-1) and vault (0)")
         ax.set_title(f"{s['name']} {s['sequence']}: called possible", fontsize=8)
         ax.legend(fontsize=6, loc="best")
     fig.tight_layout()

@@ -82,6 +82,7 @@ def main():
                                       gait["dtheta"] - ode_gait.dtheta,
                                       gait["period"] - ode_gait.period],
                        "iterations": gait["iterations"], "last_change": gait["change"],
+                       "converged": gait["converged"], "uncertainty": gait["uncertainty"],
                        "seconds": time.perf_counter() - t0}
     walk = simulate_contact_walker(gait["theta"], gait["dtheta"], t_final=12.0)
     plot_walk(walk, every=200).savefig(FIGURES / "compass_contact_walk.png", dpi=110)

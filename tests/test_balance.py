@@ -352,3 +352,85 @@ def test_run_balance_from_python(tmp_path):
     assert out["sizes"]["m_episodes"] >= 2000 and out["sizes"]["q_episodes"] == 0
     saved = json.loads((tmp_path / "balance.json").read_text())
     assert saved["subtasks"] == out["subtasks"] and out["json"] == str(tmp_path / "balance.json")
+
+
+# -- the walker's configurations: read from impulses, no penetration (issue 25) ----------
+
+
+def _walker_steps(frame, theta, dtheta, n):
+    """``n`` time steps of the balance task's walker (``compass_task(contact_frame=frame)``,
+    zero hip torque) from the double-stance slice point (θ, θ'), both feet reported closed
+    as at a strike: per step the configuration, the normal impulses and the stance foot's
+    height (l)."""
+    from jaxbasin.systems.compass_contact.balance import COMPASS_TORQUES, compass_task
+    from jaxbasin.systems.compass_contact.dynamics import STANCE_BIT, SWING_BIT, CompassContact
+    from jaxbasin.systems.compass_contact.stepper import walker_state
+
+    modes = compass_task(contact_frame=frame).modes
+    walker = CompassContact(slope=0.009, leg_mass=1e-3, contact_frame=frame)  # its walker
+    q, v = walker.slice_to_state(jnp.float32(theta), jnp.float32(dtheta))
+    st = walker_state(walker, q, v)
+    st = dataclasses.replace(st, ts=dataclasses.replace(st.ts, closed=jnp.int32(
+        STANCE_BIT | SWING_BIT)))
+    adv = jax.jit(modes.advance)
+    out = []
+    for _ in range(n):
+        st = adv(st, np.int32(COMPASS_TORQUES.index(0.0)))
+        out.append((int(modes.config(st)), np.asarray(st.ts.impulse_n), float(st.ts.q[1])))
+    return out
+
+
+def test_walker_configuration_is_read_from_impulses():
+    """The issue's two post-strike states at the balance task's dt = 0.02 τ. From
+    (0.2, -1.05) the stance leg is in tension and the free foot rises
+    (θ'² cos θ = 1.080 > cos γ): the first step is flight (ooo), not single stance with
+    Λ_N = 0 as the gap test said. From (0.2, -1.0005), between the two lift-off tests
+    (cos(θ - γ) = 0.982 < θ'² = 1.001 < cos γ / cos θ = 1.020), the foot stays on the slope:
+    every step's configuration is exactly the contacts that carry normal impulse, and the
+    foot never sinks below the gap margin (1e-6 l; the leg-frame law let it sink 1.1e-4 l)."""
+    gamma = 0.009
+    first = _walker_steps("slope", 0.2, -1.05, 3)
+    assert 1.05**2 * np.cos(0.2) > np.cos(gamma)  # the analytic test: the free foot rises
+    assert [c for c, _, _ in first] == [0, 0, 0]
+    assert first[-1][2] > 1e-4  # in the air
+    band = _walker_steps("slope", 0.2, -1.0005, 10)
+    assert np.cos(0.2 - gamma) < 1.0005**2 < np.cos(gamma) / np.cos(0.2)
+    for config, impulse, height in band:
+        assert config == sum(1 << i for i in range(3) if impulse[i] > 0)
+        assert height >= -1e-6
+    # the leg-frame law sinks (the same steps, the other frame): the check above can fail
+    assert min(h for _, _, h in _walker_steps("leg", 0.2, -1.0005, 10)) < -1e-5
+
+
+def test_stance_axis_puts_vault_and_lift_off_on_cell_faces():
+    """``stance_margin_coordinate``: where ρ = 0 the single-stance energy
+    ½θ'² + cos(θ - γ) is 1 (the inverted pendulum's separatrix), where ρ = -1 the free
+    foot's lift-off holds, θ'² cos θ = cos γ; ρ increases with θ'. The default cells have
+    faces at both."""
+    from jaxbasin.systems.compass_contact.balance import (
+        COMPASS_COUNTS,
+        COMPASS_HIGH,
+        COMPASS_LOW,
+        stance_margin_coordinate,
+    )
+
+    gamma = 0.009
+    theta = np.linspace(0.05, 0.8, 16)
+    with jax.enable_x64(True):
+        # θ' where ρ = 0 and ρ = -1, by bisection on the coordinate itself
+        def rate_at(level):
+            lo, hi = np.full_like(theta, -3.0), np.zeros_like(theta)
+            for _ in range(80):
+                mid = 0.5 * (lo + hi)
+                above = np.asarray(stance_margin_coordinate(theta, mid, gamma)) > level
+                lo, hi = np.where(above, lo, mid), np.where(above, mid, hi)
+            return 0.5 * (lo + hi)
+
+        vault, lift = rate_at(0.0), rate_at(-1.0)
+        np.testing.assert_allclose(0.5 * vault**2 + np.cos(theta - gamma), 1.0, atol=1e-12)
+        np.testing.assert_allclose(lift**2 * np.cos(theta), np.cos(gamma), atol=1e-12)
+        rates = np.linspace(-2.0, 1.0, 50)
+        rho = np.asarray(stance_margin_coordinate(theta[:, None], rates[None, :], gamma))
+        assert np.all(np.diff(rho, axis=1) > 0)
+    faces = np.linspace(COMPASS_LOW[2], COMPASS_HIGH[2], COMPASS_COUNTS[2] + 1)
+    assert np.isclose(faces, 0.0).any() and np.isclose(faces, -1.0).any()

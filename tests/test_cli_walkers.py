@@ -95,22 +95,59 @@ def test_gait_compass_walker_matches_scipy(capsys, scipy_gait):
     np.testing.assert_allclose(got, ev, atol=1e-4)
 
 
+def _gait_run(capsys, *argv):
+    """``(exit status, record)`` of ``jaxbasin gait ... --json``."""
+    rc = main(["gait", *argv, "--json"])
+    return rc, json.loads(capsys.readouterr().out)
+
+
 def test_gait_compass_contact_near_the_ode_gait(capsys, scipy_gait):
-    """The time-stepped walker's gait (default dt 1e-3 τ) within 1e-2 of the ODE walker's,
-    found from a guess 3e-2 away from it (the averaged iteration contracts by ~0.5 per
-    step, so 8 iterations end within ~1e-4 of the fixed point; the map is compiled once for
-    the iteration and the finite differences)."""
+    """``jaxbasin gait compass-contact`` (Newton on the step map with located strikes)
+    converges from its default start and from the ODE gait (scipy) to the same point
+    within the uncertainties it states; its Richardson estimate of the dt -> 0 gait is the
+    ODE walker's within its stated uncertainty plus the model's O(β) difference (the feet
+    weigh β = 1e-5 of the hip; the ODE walker is β = 0; a bound of 1 × β per quantity:
+    docs/compass_contact.md measures ~0.15 β on θ and ~0.5 β on the period); the
+    eigenvalues are the ODE walker's within the finite-difference method's error."""
     z, period, ev = scipy_gait
-    guess = (0.23, -0.23)
-    assert abs(guess[0] - z[0]) > 2e-2 and abs(guess[1] - z[1]) > 2e-2
-    g = _gait_json(capsys, "compass-contact", "--guess", "0.23,-0.23", "--max-iter", "8")
-    assert g["dt"] == 1e-3
-    assert abs(g["theta"] - z[0]) < 1e-2 and abs(g["dtheta"] - z[1]) < 1e-2
-    assert abs(g["period"] - period) < 5e-2
-    assert "finite-difference" in g["eigenvalues_method"]
-    got = np.array([complex(e["real"], e["imag"]) for e in g["eigenvalues"]])
-    # An estimate (docs/compass_contact.md): a stable gait, modulus near the ODE walker's.
-    assert np.abs(got).max() < 1 and abs(np.abs(got).max() - np.abs(ev).max()) < 0.15
+    rc, g = _gait_run(capsys, "compass-contact", "--richardson-levels", "0")
+    assert rc == 0 and g["converged"] is True and g["dt"] == 1e-3
+    assert "dt_limit" not in g
+    ode_start = f"{z[0]:.12f},{z[1]:.12f}"
+    rc, h = _gait_run(capsys, "compass-contact", "--guess", ode_start,
+                      "--richardson-levels", "0")
+    assert rc == 0 and h["converged"] is True
+    assert g["uncertainty"] <= g["tol"] and h["uncertainty"] <= h["tol"]
+    both = g["uncertainty"] + h["uncertainty"]
+    assert abs(g["theta"] - h["theta"]) <= both and abs(g["dtheta"] - h["dtheta"]) <= both
+    # the plain time-stepped map's gait is 3e-4 off (issue 25); this one, by O(β) only
+    beta = 1e-5
+    assert abs(g["theta"] - z[0]) < 2 * beta and abs(g["dtheta"] - z[1]) < 2 * beta
+    got = np.sort_complex([complex(e["real"], e["imag"]) for e in g["eigenvalues"]])
+    # the method's own error on the exact ODE map is 1.1e-3 (gait.step_map_eigenvalues)
+    np.testing.assert_allclose(got, ev, atol=1e-2)
+    # dt -> 0 from dt = 4e-3, 2e-3, 1e-3 (cheaper than the default's 1e-3 to 2.5e-4)
+    rc, r = _gait_run(capsys, "compass-contact", "--dt", "4e-3", "--guess", ode_start)
+    lim = r["dt_limit"]
+    assert rc == 0 and r["converged"] is True and lim["converged"] is True
+    assert [x["dt"] for x in lim["levels"]] == [4e-3, 2e-3, 1e-3]
+    assert abs(lim["theta"] - z[0]) <= lim["uncertainty"] + beta
+    assert abs(lim["dtheta"] - z[1]) <= lim["uncertainty"] + beta
+    assert abs(lim["period"] - period) <= lim["period_uncertainty"] + beta
+    # the gait at the default dt lies within the limit's error bars of the finer levels
+    assert abs(lim["levels"][-1]["theta"] - g["theta"]) <= both + 1e-12
+
+
+def test_gait_compass_contact_unconverged_says_so(capsys):
+    """An iteration stopped before it converged is reported as such: ``"converged":
+    false`` and exit status 1; ``--allow-unconverged`` exits 0 with the same record."""
+    argv = ("compass-contact", "--dt", "4e-3", "--max-iter", "1", "--richardson-levels", "0")
+    rc, g = _gait_run(capsys, *argv)
+    assert rc == 1 and g["converged"] is False and g["iterations"] == 1
+    assert g["uncertainty"] > g["tol"]
+    rc, h = _gait_run(capsys, *argv, "--allow-unconverged")
+    assert rc == 0 and h["converged"] is False and h["theta"] == g["theta"]
+    assert main(["gait", "compass-contact", "--richardson-levels", "1"]) == 2
 
 
 def test_gait_report_and_record_format(capsys):
@@ -122,9 +159,9 @@ def test_gait_report_and_record_format(capsys):
 
     gait = {"theta": 0.2, "dtheta": -0.2, "period": 3.8, "iterations": 3, "change": 1e-4,
             "eigenvalues": [complex(-0.2, 0.5), complex(-0.2, -0.5)],
-            "eigenvalues_method": "stub"}
+            "eigenvalues_method": "stub", "converged": True, "uncertainty": 2e-5}
     args = SimpleNamespace(slope=0.009, dt=1e-3, tol=1e-6, max_iter=25, guess=None,
-                           json=False)
+                           json=False, allow_unconverged=False)
     run = dict(find=lambda *a: gait, default_guess=lambda slope: (0.25, -0.25))
     assert run_gait(SimpleNamespace(name="sys"), args, **run) == 0
     assert capsys.readouterr().out == (
@@ -132,13 +169,26 @@ def test_gait_report_and_record_format(capsys):
         "  theta   0.2000000000 rad\n"
         "  dtheta  -0.2000000000 rad/τ\n"
         "  period  3.8000000000 τ\n"
+        "  uncertainty  2e-05 (theta, dtheta)\n"
         "  eigenvalues  -0.20000 - 0.50000i, -0.20000 + 0.50000i  (modulus 0.53852; stub)\n"
         "  iterations 3, last |P(z) - z| 0.0001\n")
     args.json = True
     assert run_gait(SimpleNamespace(name="sys"), args, **run) == 0
     record = json.loads(capsys.readouterr().out)
     assert list(record) == ["system", "slope", "dt", "theta", "dtheta", "period",
-                            "eigenvalues", "eigenvalues_method", "iterations", "change",
-                            "guess", "tol", "max_iter"]
+                            "converged", "uncertainty", "eigenvalues", "eigenvalues_method",
+                            "iterations", "change", "guess", "tol", "max_iter"]
     assert record["eigenvalues"] == [{"real": -0.2, "imag": -0.5}, {"real": -0.2, "imag": 0.5}]
     assert record["guess"] == [0.25, -0.25] and record["max_iter"] == 25
+    # not converged: said in the report and the record, exit 1 unless allowed
+    gait.update(converged=False, extra={"note": 1})
+    assert run_gait(SimpleNamespace(name="sys"), args, **run) == 1
+    out = capsys.readouterr()
+    record = json.loads(out.out)
+    assert record["converged"] is False and record["note"] == 1
+    assert "did not converge" in out.err and "--allow-unconverged" in out.err
+    args.json = False
+    assert run_gait(SimpleNamespace(name="sys"), args, **run) == 1
+    assert capsys.readouterr().out.splitlines()[-1].endswith("NOT CONVERGED (not a gait)")
+    args.allow_unconverged = True
+    assert run_gait(SimpleNamespace(name="sys"), args, **run) == 0

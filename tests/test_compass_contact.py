@@ -19,7 +19,11 @@ from jaxbasin.core.numerics import loglog_slope
 from jaxbasin.core.system import FAIL, GOAL, RUNNING
 from jaxbasin.simulate import timestepping as ts
 from jaxbasin.systems.compass_contact.dynamics import HIP_BIT, STANCE_BIT, SWING_BIT, CompassContact
-from jaxbasin.systems.compass_contact.gait import contact_step_map, run_until_event
+from jaxbasin.systems.compass_contact.gait import (
+    contact_step_map,
+    located_step_map,
+    run_until_event,
+)
 from jaxbasin.systems.compass_contact.problem import contact_walker_setup
 from jaxbasin.systems.compass_contact.simulate import simulate_contact_walker
 from jaxbasin.systems.compass_contact.stepper import (
@@ -263,6 +267,37 @@ def test_step_map_converges_to_the_ode_walkers_at_first_order():
         errors.append(np.mean(np.abs(z - ref_z).sum(axis=1)))
     assert errors[-1] < 1e-3
     assert 0.7 < loglog_slope(dts, errors) < 1.3, errors
+
+
+def test_located_strike_makes_the_step_map_continuous():
+    """Where the plain map's strike moves to the next time step its image jumps by O(dt)
+    (issue 25); the map with the strike located inside its step (``located_step_map``)
+    changes there by no more than the ODE walker's slope (scipy's map, central
+    differences) allows, twice over. dt = 4e-3; 8 starts 8e-6 apart along θ span a step
+    boundary (the period changes by ~80 τ per rad of θ here)."""
+    from walker_oracle import passive_step_map
+
+    dt, spacing = 4e-3, 8e-6
+    theta = 0.2003 + spacing * np.arange(BATCH)
+    dtheta = np.full(BATCH, -0.1998)
+    plain = contact_step_map(theta, dtheta, settings=contact_walker_settings(dt=dt))
+    assert np.all(plain["status"] == GOAL)
+    k = int(np.argmax(np.abs(np.diff(plain["period"])) > 0.5 * dt))
+    assert abs(plain["period"][k + 1] - plain["period"][k]) > 0.5 * dt  # a boundary
+    h = 1e-5
+    z0 = np.array([theta[k], dtheta[k]])
+    slope = np.max(np.abs(passive_step_map(z0 + [h, 0], rtol=1e-12)[0]
+                          - passive_step_map(z0 - [h, 0], rtol=1e-12)[0])) / (2 * h)
+    bound = 2 * slope * spacing
+    jump = lambda m: np.max(np.abs([m["theta"][1] - m["theta"][0],  # noqa: E731
+                                    m["dtheta"][1] - m["dtheta"][0]]))
+    assert jump({key: plain[key][k:k + 2] for key in ("theta", "dtheta")}) > bound
+    pick = [k, k + 1, k + 1, k + 1]
+    located = located_step_map(theta[pick], dtheta[pick], settings=contact_walker_settings(dt=dt))
+    assert np.all(located["status"] == GOAL)
+    assert jump(located) <= bound
+    # the strike lies inside the step now: the period is no multiple of dt
+    assert np.min(np.abs(located["period"] / dt - np.round(located["period"] / dt))) > 1e-6
 
 
 # -- contact configuration, vmap, task ---------------------------------------------------

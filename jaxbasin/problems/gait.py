@@ -6,16 +6,25 @@ A system's gait plan is ``gait_plan(find, default_guess, ...)``, declared in its
 ``find(slope, dt, tol, max_iter, guess) -> dict`` with ``theta``, ``dtheta`` (the stance
 leg's angle and rate just after a heel strike, rad and rad/τ), ``period`` (τ),
 ``eigenvalues`` (complex, of the step map at the gait), ``eigenvalues_method`` (how they
-were computed), ``iterations`` and ``change`` (the last ``|P(z) - z|``, None if not
-tracked); it raises ``RuntimeError`` when no gait is found. ``default_guess(slope)`` is the
-start of the iteration without ``--guess``.
+were computed), ``iterations``, ``change`` (the last ``|P(z) - z|``, None if not tracked),
+``converged`` (bool: the iteration met ``tol``) and ``uncertainty`` (the estimated error of
+``theta`` and ``dtheta``, rad and rad/τ, None if not estimated); optional ``extra`` (a dict
+of plain data the record carries as it is, e.g. the gait's limit as dt -> 0). It raises
+``RuntimeError`` when no gait is found. ``default_guess(slope)`` is the start of the
+iteration without ``--guess``. A plan may declare ``extra_options`` whose values reach
+``find`` as keywords.
 
-Printed (``report_lines``): the system, slope and dt; ``theta``, ``dtheta``, ``period``; the
-eigenvalues with their largest modulus and method; the iterations. With ``--json`` one
-object (``gait_record``): ``system``, ``slope``, ``dt``, ``theta``, ``dtheta``,
-``period``, ``eigenvalues`` (a list of ``{"real": .., "imag": ..}``, sorted by real then
-imaginary part), ``eigenvalues_method``, ``iterations``, ``change``, ``guess``, ``tol``,
-``max_iter``.
+An unconverged gait is never reported as a gait: the report says NOT CONVERGED, the record
+has ``"converged": false``, and the command exits with status 1 unless
+``--allow-unconverged``.
+
+Printed (``report_lines``): the system, slope and dt; ``theta``, ``dtheta``, ``period``,
+the uncertainty; the eigenvalues with their largest modulus and method; the iterations and
+whether they converged. With ``--json`` one object (``gait_record``): ``system``,
+``slope``, ``dt``, ``theta``, ``dtheta``, ``period``, ``converged``, ``uncertainty``,
+``eigenvalues`` (a list of ``{"real": .., "imag": ..}``, sorted by real then imaginary
+part), ``eigenvalues_method``, ``iterations``, ``change``, ``guess``, ``tol``,
+``max_iter``, then the ``extra`` entries.
 """
 
 from __future__ import annotations
@@ -53,19 +62,28 @@ def gait_options(*, dt: float, dt_meaning: str, tol: float, max_iter: int,
                             "help": f"stop when the update is below this (default {tol:g})"}),
         Option(("--max-iter",), {"type": int, "default": max_iter,
                                  "help": f"iterations at most (default {max_iter})"}),
+        Option(("--allow-unconverged",), {
+            "action": "store_true",
+            "help": "exit 0 even when the iteration did not converge (the report still "
+                    "says it did not)"}),
         Option(("--json",), {"action": "store_true", "help": "print one JSON object"}),
     )
 
 
 def gait_plan(find: Callable, default_guess: Callable, *, help: str, dt: float,
               dt_meaning: str, tol: float, max_iter: int, guess_default: str,
-              summary: str = "") -> CommandPlan:
+              summary: str = "", extra_options: tuple[Option, ...] = (),
+              extra_names: tuple[str, ...] = ()) -> CommandPlan:
     """The ``CommandPlan`` of ``jaxbasin gait SYSTEM`` (module docstring): its options
-    (``gait_options``) with the system's defaults, run by ``run_gait``."""
-    return CommandPlan(run=partial(run_gait, find=find, default_guess=default_guess),
+    (``gait_options``) with the system's defaults plus ``extra_options``, whose parsed
+    values named ``extra_names`` (argparse's ``dest``) reach ``find`` as keywords; run by
+    ``run_gait``."""
+    return CommandPlan(run=partial(run_gait, find=find, default_guess=default_guess,
+                                   extra_names=tuple(extra_names)),
                        help=help, summary=summary,
                        options=gait_options(dt=dt, dt_meaning=dt_meaning, tol=tol,
-                                            max_iter=max_iter, guess_default=guess_default))
+                                            max_iter=max_iter, guess_default=guess_default)
+                       + tuple(extra_options))
 
 
 def check_in_range(name: str, value: float, bounds: tuple[float, float]) -> None:
@@ -116,10 +134,12 @@ def gait_record(name: str, slope: float, dt: float, tol: float, max_iter: int, g
     ev = sorted_eigenvalues(gait["eigenvalues"])
     return {"system": name, "slope": slope, "dt": dt, "theta": gait["theta"],
             "dtheta": gait["dtheta"], "period": gait["period"],
+            "converged": bool(gait["converged"]), "uncertainty": gait["uncertainty"],
             "eigenvalues": [{"real": float(c.real), "imag": float(c.imag)} for c in ev],
             "eigenvalues_method": gait["eigenvalues_method"],
             "iterations": gait["iterations"], "change": gait["change"],
-            "guess": list(guess), "tol": tol, "max_iter": max_iter}
+            "guess": list(guess), "tol": tol, "max_iter": max_iter,
+            **gait.get("extra", {})}
 
 
 def report_lines(name: str, slope: float, dt: float, gait: dict) -> list[str]:
@@ -132,26 +152,39 @@ def report_lines(name: str, slope: float, dt: float, gait: dict) -> list[str]:
             f"  theta   {gait['theta']:.10f} rad",
             f"  dtheta  {gait['dtheta']:.10f} rad/τ",
             f"  period  {gait['period']:.10f} τ",
+            *([] if gait["uncertainty"] is None else
+              [f"  uncertainty  {gait['uncertainty']:.2g} (theta, dtheta)"]),
             f"  eigenvalues  {text}  (modulus {max(abs(c) for c in ev):.5f}; "
             f"{gait['eigenvalues_method']})",
             f"  iterations {gait['iterations']}" + (
-                "" if gait["change"] is None else f", last |P(z) - z| {gait['change']:.2g}")]
+                "" if gait["change"] is None else f", last |P(z) - z| {gait['change']:.2g}")
+            + ("" if gait["converged"] else ": NOT CONVERGED (not a gait)")]
 
 
-def run_gait(problem, args, *, find: Callable, default_guess: Callable) -> int:
+def run_gait(problem, args, *, find: Callable, default_guess: Callable,
+             extra_names: tuple[str, ...] = ()) -> int:
     """``jaxbasin gait SYSTEM``: checks the options, finds the gait (``find``; its
     ``RuntimeError`` -- the iteration left the basin or did not converge -- becomes a
     ``ValueError`` naming the guess and slope) and prints the report or, with ``--json``,
-    the record."""
+    the record. Returns 0, or 1 when the iteration did not converge and
+    ``--allow-unconverged`` is not given (the report and the record say so)."""
+    import sys
+
     slope, dt, tol, max_iter, guess = check_gait_args(args, default_guess)
+    extra = {name: getattr(args, name) for name in extra_names}
     try:
-        gait = find(slope, dt, tol, max_iter, guess)
+        gait = find(slope, dt, tol, max_iter, guess, **extra)
     except RuntimeError as err:
         raise ValueError(f"no period-one gait found from --guess {guess[0]:g},{guess[1]:g} "
                          f"at --slope {slope:g}: {err}") from None
     if args.json:
         print(json.dumps(gait_record(problem.name, slope, dt, tol, max_iter, guess, gait),
                          indent=2))
+    else:
+        print("\n".join(report_lines(problem.name, slope, dt, gait)))
+    if gait["converged"] or getattr(args, "allow_unconverged", False):
         return 0
-    print("\n".join(report_lines(problem.name, slope, dt, gait)))
-    return 0
+    print(f"error: the gait iteration did not converge in --max-iter {max_iter} "
+          f"iterations to --tol {tol:g} (last |P(z) - z| {gait['change']}); "
+          "--allow-unconverged to exit 0", file=sys.stderr)
+    return 1

@@ -315,14 +315,19 @@ def solve_contact_impulses(delassus, offset, closed, friction, relaxation, itera
 
 
 def moreau_step(system: ComplementaritySystem, settings: TimeStepSettings,
-                state: TimeStepState, u=None) -> TimeStepState:
+                state: TimeStepState, u=None, dt=None) -> TimeStepState:
     """One Moreau midpoint step (module docstring); ``u`` is the system's control (held
     over the step; None for no control). Pure; jit and vmap over ``state`` (and ``u``).
+
+    ``dt``: the step's length instead of ``settings.dt`` (a traced () value allowed, >= 0;
+    not checked): a part of a step, to end it at an event located inside it. ``dt = 0`` is
+    the step's limit as ``Δt -> 0``, a pure impact ``M (v_E - v_A) = W Λ`` at ``q_A``
+    (thesis §2.4.1: the impact law on velocity level, no finite forces).
 
     ``M⁻¹ W`` is solved apart from ``M⁻¹ h``: where ``M`` and ``W`` do not depend on ``q``
     (the two carts) they, ``M⁻¹ W`` and the Delassus matrix stay unbatched under ``vmap``,
     computed once for the whole batch (and hoisted by XLA out of a loop over steps)."""
-    dt = jnp.asarray(settings.dt, state.q.dtype)
+    dt = jnp.asarray(settings.dt if dt is None else dt, state.q.dtype)
     q_a, v_a = state.q, state.v
     q_m = q_a + 0.5 * dt * v_a
     nc = system.n_contacts

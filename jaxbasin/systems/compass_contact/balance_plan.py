@@ -47,4 +47,5 @@ def make_task(counts=None) -> ModeTask:
 BALANCE_PLAN = BalancePlan(
     make_task=make_task, sequences=dict(NAMED_SEQUENCES), episodes=16384, horizon=16,
     demo_config="oxo", demo_start=designer_start, demo_action=COMPASS_TORQUES.index(0.0),
-    push=push_legs, bound=0.25, axes=(0, 2), axis_labels=("θ (rad)", "θ' (rad/τ)"))
+    push=push_legs, bound=0.25, axes=(0, 2),
+    axis_labels=("θ (rad)", "ρ (θ' scaled: 0 vault, -1 lift-off)"))

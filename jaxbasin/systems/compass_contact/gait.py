@@ -9,6 +9,7 @@ Experiments return plain data; ``jaxbasin.systems.compass_contact.plots`` draws 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from functools import partial
@@ -18,15 +19,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbasin.core.numerics import loglog_slope
-from jaxbasin.core.system import GOAL, RUNNING, check_range
+from jaxbasin.core.system import FAIL, GOAL, RUNNING, check_range
 from jaxbasin.simulate import timestepping as ts
 from jaxbasin.systems.compass_walker.dynamics import CompassWalker
 from jaxbasin.systems.compass_walker.gait import step_map as _ode_step_map
 
-from .dynamics import CompassContact
+from .dynamics import SWING, CompassContact
 from .stepper import (
     WalkerState,
     contact_walker_settings,
+    heel_struck,
     walker_outcome,
     walker_step,
 )
@@ -137,6 +139,131 @@ def contact_step_map(theta, dtheta, walker: CompassContact | None = None,
             "status": run["status"], "closed": run["closed"], "residual": run["residual"]}
 
 
+#: Bisections that place a heel strike inside its time step (``located_step_map``): the
+#: strike's instant to ``dt 2⁻⁶⁰``, below float64 rounding of the period.
+STRIKE_BISECTIONS = 60
+#: Phases of ``_run_located``'s loop: stepping, bisecting the strike step, the impact, done.
+_STEPPING, _BISECTING, _IMPACT, _DONE = 0, 1, 2, 3
+
+
+def _run_located(walker, settings, q, v, torque, max_steps, bisections):
+    """Moreau steps from ``(q, v)`` on the slice with the swing-foot contact disabled,
+    until a step would end with the (armed, enabled) swing foot at or below the slope; that
+    step's length is then bisected to the swing foot's zero height, and the impact is a
+    zero-length Moreau step (``moreau_step(dt=0)``) with the contact enabled. One
+    ``moreau_step`` in the loop body, its length and contacts picked by the phase, so it is
+    compiled once. Returns ``(time-stepper state, status)``: at a strike (GOAL) the state
+    just after the impact, else the last state (FAIL: fall or lift-off, UNSOLVED, or
+    RUNNING at ``max_steps``)."""
+    decide = walker_outcome(walker)
+    u = walker.hip_torque(torque, q.dtype)
+    dt = jnp.asarray(settings.dt, q.dtype)
+    zero = jnp.zeros_like(dt)
+
+    def swing_height(s):
+        return walker.contact_heights(s.q)[SWING]
+
+    def cond(carry):
+        phase, k = carry[4], carry[7]
+        return (phase != _DONE) & ((k < max_steps) | (phase != _STEPPING))
+
+    def body(carry):
+        base, sub, lo, hi, phase, n, status, k = carry
+        stepping, bisecting, impact = (phase == _STEPPING), (phase == _BISECTING), \
+            (phase == _IMPACT)
+        length = jnp.where(stepping, dt, jnp.where(bisecting, 0.5 * (lo + hi), zero))
+        start = jax.tree.map(lambda a, b: jnp.where(impact, a, b), sub, base.ts)
+        nxt = ts.moreau_step(walker.with_armed(impact), settings, start, u, dt=length)
+        below = (swing_height(nxt) <= 0) & (nxt.status == RUNNING)
+        # stepping: a free step that ends with the armed, enabled swing foot on or below
+        # the slope holds the strike; the step is not taken, its length is bisected
+        enabled = base.armed & (nxt.q[2] < 0) & (nxt.q[3] > 0)
+        cross = stepping & enabled & below
+        outcome = jnp.where(nxt.status == RUNNING, decide(nxt), nxt.status)
+        take = stepping & ~cross
+        new_base = WalkerState(nxt, base.armed | walker.swing_clear_in_front(nxt.q))
+        base = jax.tree.map(lambda a, b: jnp.where(take, a, b), new_base, base)
+        # bisecting: keep the shortest length found so far that ends on or below the slope
+        keep = cross | (bisecting & below) | impact
+        sub = jax.tree.map(lambda a, b: jnp.where(keep, a, b), nxt, sub)
+        lo = jnp.where(bisecting & ~below, 0.5 * (lo + hi), jnp.where(cross, zero, lo))
+        hi = jnp.where(bisecting & below, 0.5 * (lo + hi), jnp.where(cross, dt, hi))
+        n = jnp.where(bisecting, n + 1, 0)
+        struck = heel_struck(nxt) & (nxt.status == RUNNING)
+        status = jnp.where(take, outcome, status)
+        status = jnp.where(impact, jnp.where(struck, GOAL, jnp.where(
+            nxt.status == RUNNING, FAIL, nxt.status)), status)
+        phase = jnp.where(take & (outcome != RUNNING), _DONE, phase)
+        phase = jnp.where(cross, _BISECTING, phase)
+        phase = jnp.where(bisecting & (n >= bisections), _IMPACT, phase)
+        phase = jnp.where(impact, _DONE, phase)
+        return base, sub, lo, hi, phase, n, status.astype(jnp.int32), k + stepping
+
+    start = WalkerState(ts.initial_state(walker, q, v), jnp.asarray(False))
+    int0 = jnp.zeros((), jnp.int32)
+    carry = (start, start.ts, zero, dt, int0 + _STEPPING, int0, int0 + RUNNING, int0)
+    base, sub, _, _, phase, _, status, _ = jax.lax.while_loop(cond, body, carry)
+    final = jax.tree.map(lambda a, b: jnp.where(status == GOAL, a, b), sub, base.ts)
+    return final, status
+
+
+@jax.jit
+def _located_batch(walker, settings, theta, dtheta, torque, max_steps, bisections):
+    def one(th, dth):
+        q, v = walker.slice_to_state(th, dth)
+        return _run_located(walker, settings, q, v, torque, max_steps, bisections)
+
+    return jax.vmap(one)(theta, dtheta)
+
+
+def located_step_map(theta, dtheta, walker: CompassContact | None = None,
+                     settings: ts.TimeStepSettings | None = None, torque: float = 0.0,
+                     max_time: float = 20.0, bisections: int = STRIKE_BISECTIONS) -> dict:
+    """Heel strike to heel strike of the time-stepped walker with the strike placed inside
+    its time step: a map continuous in the start state (float64).
+
+    ``contact_step_map`` ends at the Moreau step whose midpoint finds the swing foot on the
+    slope, so its strike time moves in jumps of ``dt`` and the map jumps by O(dt) (~1e-4
+    rad at dt = 1e-3) wherever the strike moves to the next step; a fixed-point search on it
+    cannot get below that. Here the steps run with the swing-foot contact disabled until a
+    step would end with the swing foot (armed and enabled, ``CompassContact.swing_enabled``)
+    on or below the slope; that step's length ``h`` in ``(0, dt]`` is bisected
+    (``bisections`` times) to the zero of the foot's height (the gap's zero), and the strike
+    is the plastic impact at that instant: Moreau's step in the limit ``Δt -> 0``
+    (``moreau_step(dt=0)``, both feet closed). A strike at the end of a step (``h = dt``) and
+    at the start of the next (``h -> 0``) are the same state, so the map is continuous. The
+    flight is still Moreau's midpoint rule, first order in ``dt`` (thesis §2.4.1).
+
+    Args:
+      theta, dtheta: ``(P,)`` double-stance states just after a strike (rad, rad/τ).
+      walker, settings: the model and the time-stepper (defaults ``CompassContact()``,
+        ``contact_walker_settings()``).
+      torque: constant hip torque (the ODE walker's units), 0: passive.
+      max_time: give up after this time (τ); status stays RUNNING.
+      bisections: halvings of the strike step, in [1, 200].
+
+    Returns:
+      dict of NumPy arrays ``(P,)``: ``theta``, ``dtheta`` just after the strike (the
+      struck leg's angle and rate), ``period`` (τ, the strike's instant), ``status``
+      (GOAL at a strike; FAIL at a fall or lift-off; UNSOLVED; RUNNING at ``max_time``),
+      ``impulse_n`` (P, 3) the impact's normal impulses, ``residual``.
+    """
+    walker = CompassContact() if walker is None else walker
+    settings = contact_walker_settings() if settings is None else settings
+    check_range("max_time", max_time, 0.0, 1e4, low_open=True)
+    check_range("bisections", bisections, 1, 200)
+    max_steps = int(math.ceil(max_time / float(settings.dt)))
+    with jax.enable_x64(True):
+        cast = partial(jax.tree.map, lambda a: jnp.asarray(a, jnp.float64))
+        state, status = _located_batch(
+            cast(walker), cast(settings), jnp.asarray(np.ravel(theta), jnp.float64),
+            jnp.asarray(np.ravel(dtheta), jnp.float64), jnp.asarray(torque, jnp.float64),
+            jnp.asarray(max_steps, jnp.int32), jnp.asarray(int(bisections), jnp.int32))
+        out = {"theta": state.q[:, 3], "dtheta": state.v[:, 3], "period": state.t,
+               "status": status, "impulse_n": state.impulse_n, "residual": state.residual}
+        return {k: np.asarray(a) for k, a in out.items()}
+
+
 def ode_step_map(theta, dtheta, slope: float = 0.009, h: float = 1e-3,
                  max_time: float = 20.0) -> dict:
     """The ODE walker's step map (``jaxbasin.systems.compass_walker.gait.step_map``, RK4 step ``h``
@@ -190,40 +317,191 @@ def map_convergence(theta, dtheta, dts: Sequence[float] = (4e-3, 2e-3, 1e-3),
             "leg_mass": float(walker.leg_mass)}
 
 
+#: Points per evaluation of the located map in the gait search (``GaitMap``): one batch
+#: shape, so one compilation serves the Newton steps, the finite differences and every dt.
+GAIT_BATCH = 4
+#: Forward-difference step (rad, rad/τ) of the Newton Jacobian: far above the located map's
+#: resolution (~1e-13, measured) and small against its curvature.
+NEWTON_FD_STEP = 1e-6
+#: Halvings of a Newton step that does not reduce ``|P(z) - z|``.
+NEWTON_BACKTRACKS = 6
+#: Resolution of the located map (rad, rad/τ, float64): a 1e-13 change of the start moves
+#: its image by 6e-13, linearly (measured at the gait); the floor of a gait's uncertainty.
+MAP_RESOLUTION = 1e-12
+
+
+class GaitMap:
+    """``located_step_map`` of one walker and time-stepper, evaluated ``GAIT_BATCH`` points
+    at a time (the batch padded), so every call reuses one compilation. ``__call__(z)``:
+    ``z`` (k, 2) slice points -> (k, 2) the next; RuntimeError if one does not strike.
+    ``period(z)``: the step's duration (τ) from ``z`` (2,). ``evaluations`` counts the
+    batches."""
+
+    def __init__(self, walker: CompassContact, settings: ts.TimeStepSettings):
+        self.walker, self.settings, self.evaluations = walker, settings, 0
+
+    def run(self, z) -> dict:
+        z = np.atleast_2d(np.asarray(z, float))
+        k = z.shape[0]
+        pad = np.concatenate([z, np.repeat(z[-1:], (-k) % GAIT_BATCH, axis=0)])
+        outs = []
+        for j in range(0, pad.shape[0], GAIT_BATCH):
+            outs.append(located_step_map(pad[j:j + GAIT_BATCH, 0], pad[j:j + GAIT_BATCH, 1],
+                                         self.walker, self.settings))
+            self.evaluations += 1
+        out = {key: np.concatenate([o[key] for o in outs])[:k] for key in outs[0]}
+        bad = out["status"] != GOAL
+        if bad.any():
+            j = int(np.argmax(bad))
+            raise RuntimeError(f"the step map from {z[j]} does not strike (status "
+                               f"{int(out['status'][j])})")
+        return out
+
+    def __call__(self, z) -> np.ndarray:
+        out = self.run(z)
+        return np.stack([out["theta"], out["dtheta"]], axis=1)
+
+    def period(self, z) -> float:
+        return float(self.run(np.asarray(z, float)[None])["period"][0])
+
+
+def _newton_fixed_point(step: GaitMap, z, tol: float, max_iter: int) -> dict:
+    """Newton's method on ``P(z) - z = 0`` with a forward-difference Jacobian (the point and
+    its two differences in one batch) and backtracking (``find_contact_gait``)."""
+    z = np.asarray(z, float)
+    eye = np.eye(2)
+    history, converged = [], False
+    for it in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
+        out = step(np.stack([z, z + NEWTON_FD_STEP * eye[0], z + NEWTON_FD_STEP * eye[1]]))
+        pz, jac = out[0], (out[1:] - out[0]).T / NEWTON_FD_STEP
+        r = pz - z
+        dz = np.linalg.solve(eye - jac, r)
+        history.append(z.copy())
+        if np.max(np.abs(dz)) <= tol:
+            converged, z = True, z + dz
+            break
+        if it == max_iter:
+            break
+        # backtracking: a full step from far away can leave the region where P is smooth
+        lam, best = 1.0, None
+        for _ in range(NEWTON_BACKTRACKS):
+            trial = z + lam * dz
+            try:
+                if np.max(np.abs(step(trial[None])[0] - trial)) < np.max(np.abs(r)):
+                    best = trial
+                    break
+            except RuntimeError:
+                pass
+            lam *= 0.5
+        z = z + lam * dz if best is None else best
+    return {"z": z, "change": float(np.max(np.abs(r))),
+            "uncertainty": max(float(np.max(np.abs(dz))), MAP_RESOLUTION),
+            "jacobian": jac, "iterations": it, "converged": converged,
+            "history": np.asarray(history)}
+
+
 def find_contact_gait(walker: CompassContact | None = None,
                       settings: ts.TimeStepSettings | None = None, guess=(0.2, -0.2),
-                      tol: float = 1e-6, max_iter: int = 25, dtype: str = "float64") -> dict:
-    """The period-one gait of the time-stepped walker: a fixed point ``z = P(z)`` of its
-    step map on the double-stance slice, found by the averaged fixed-point iteration
-    ``z <- (z + P(z)) / 2`` (the passive gait's step-map eigenvalues, -0.19 ± 0.56i, have
-    modulus 0.59, so the iteration converges). The time-stepped map is only piecewise
-    smooth in ``z``: the strike falls on a step boundary, so ``P`` jumps by O(dt) where the
-    strike moves to the next step, and the iteration settles to within about that (the
-    ``change`` it reports) rather than to ``tol``; Newton's Jacobian would miss the jumps.
+                      tol: float = 1e-9, max_iter: int = 12) -> dict:
+    """The period-one gait of the time-stepped walker: the fixed point ``z = P(z)`` of its
+    step map with located strikes (``located_step_map``, float64) on the double-stance
+    slice, by Newton's method with a forward-difference Jacobian (steps
+    ``NEWTON_FD_STEP``) and backtracking.
+
+    The plain time-stepped map (``contact_step_map``) jumps by O(dt) where the strike moves
+    to the next step, so no iteration on it settles below ~1e-4 at dt = 1e-3; the located
+    map is continuous, resolved to ~1e-13 (its change for a 1e-13 change of the start is
+    linear, measured), and Newton meets a tolerance of 1e-9 in a few steps.
+
+    Args:
+      walker, settings: the model and the time-stepper (defaults ``CompassContact()``,
+        ``contact_walker_settings()``).
+      guess: the start ``(θ, θ')`` (rad, rad/τ).
+      tol: converged when the Newton correction ``dz = (I - J)⁻¹ (P(z) - z)`` at the last
+        point ``z`` is at most ``tol`` (max over the two components).
+      max_iter: Newton iterations (map evaluations with their differences) at most.
 
     Returns:
-      dict: ``theta``, ``dtheta`` (the fixed point), ``period`` (τ), ``iterations``,
-      ``change`` (the last ``|P(z) - z|``), ``history`` (iterations, 2).
+      dict: ``theta``, ``dtheta``: converged, the last point plus its correction
+      ``z + dz`` (its error is of order ``|dz|²`` and the Jacobian's error times ``|dz|``,
+      far below ``|dz|``); not converged, the last point ``z``; ``period`` (τ) from there;
+      ``iterations``, ``converged``, ``change`` (``max |P(z) - z|`` at the last point),
+      ``uncertainty`` (``max |dz|``, at least ``MAP_RESOLUTION``: a bound on the error when
+      converged, only the linearised distance when not), ``jacobian`` (2, 2) the
+      forward-difference Jacobian at the last point, ``history`` (iterations, 2) the
+      points evaluated, ``evaluations`` (batches of the map). RuntimeError if the map from
+      a Newton point does not strike.
     """
     walker = CompassContact() if walker is None else walker
     settings = contact_walker_settings() if settings is None else settings
+    check_range("tol", tol, 0.0, 1.0, low_open=True, high_open=True)
+    check_range("max_iter", max_iter, 1, 1000)
+    step = GaitMap(walker, settings)
+    fp = _newton_fixed_point(step, guess, tol, int(max_iter))
+    z = fp["z"]
+    return {"theta": float(z[0]), "dtheta": float(z[1]), "period": step.period(z),
+            "iterations": fp["iterations"], "converged": fp["converged"],
+            "change": fp["change"], "uncertainty": fp["uncertainty"],
+            "jacobian": fp["jacobian"], "history": fp["history"],
+            "evaluations": step.evaluations}
+
+
+def contact_gait_limit(walker: CompassContact | None = None,
+                       settings: ts.TimeStepSettings | None = None, guess=(0.2, -0.2),
+                       levels: int = 3, tol: float = 1e-9, max_iter: int = 12,
+                       first: dict | None = None) -> dict:
+    """The gait as ``dt -> 0``: the fixed points of the located map at ``dt / 2^i``,
+    ``i < levels``, and their Richardson extrapolation for a first-order error (thesis
+    §2.4.1: Moreau's midpoint rule is first order with impacts).
+
+    With ``z(h) = z* + c₁ h + c₂ h² + ...`` the estimate from ``h`` and ``h/2`` is
+    ``r(h) = 2 z(h/2) - z(h) = z* - c₂ h²/2 + ...``; the reported estimate is the last
+    ``r`` and its ``uncertainty`` the change from the one before (max over θ and θ'), which
+    is 3× its error when the expansion holds (with two levels: ``|z(h/2) - z(h)|``). The
+    observed order is ``log2(|z(h) - z(h/2)| / |z(h/2) - z(h/4)|)``. ``first``: the gait
+    at ``settings.dt`` already found (``find_contact_gait``'s dict), not searched again.
+    ``guess``, ``tol``, ``max_iter``: as ``find_contact_gait``'s, at every level.
+
+    Returns:
+      dict: ``dt`` (levels,), ``gaits`` (levels, 2) the fixed points, ``period`` (levels,),
+      ``fixed_point_uncertainty`` (levels,), ``converged`` (all levels converged),
+      ``theta``, ``dtheta``, ``period_limit`` (the extrapolated gait), ``uncertainty``
+      (of θ and θ', the max), ``period_uncertainty`` (τ, the same rule), ``order``
+      (observed, None with two levels).
+    """
+    walker = CompassContact() if walker is None else walker
+    settings = contact_walker_settings() if settings is None else settings
+    check_range("levels", levels, 2, 6)
+    dts = [float(settings.dt) / 2 ** i for i in range(int(levels))]
+    zs, periods, unc, conv = [], [], [], True
     z = np.asarray(guess, float)
-    history = []
-    change = np.inf
-    for it in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
-        m = contact_step_map(z[:1], z[1:], walker, settings, dtype=dtype)
-        if int(m["status"][0]) != GOAL:
-            raise RuntimeError(f"the gait iteration left the basin at {z} "
-                               f"(status {int(m['status'][0])})")
-        pz = np.array([m["theta"][0], m["dtheta"][0]])
-        change = float(np.max(np.abs(pz - z)))
-        history.append(pz)
-        z = 0.5 * (z + pz)
-        if change < tol:
-            break
-    m = contact_step_map(z[:1], z[1:], walker, settings, dtype=dtype)
-    return {"theta": float(z[0]), "dtheta": float(z[1]), "period": float(m["period"][0]),
-            "iterations": it, "change": change, "history": np.asarray(history)}
+    for i, dt in enumerate(dts):
+        if i >= 2:  # start from the first-order extrapolation of the last two
+            z = zs[-1] + 0.5 * (zs[-1] - zs[-2])
+        g = first if (i == 0 and first is not None) else find_contact_gait(
+            walker, dataclasses.replace(settings, dt=dt), guess=z, tol=tol,
+            max_iter=max_iter)
+        z = np.array([g["theta"], g["dtheta"]])
+        zs.append(z)
+        periods.append(g["period"])
+        unc.append(g["uncertainty"])
+        conv &= g["converged"]
+    zs, periods = np.asarray(zs), np.asarray(periods)
+    rich = 2.0 * zs[1:] - zs[:-1]
+    rich_p = 2.0 * periods[1:] - periods[:-1]
+    if len(dts) >= 3:
+        uncertainty = float(np.max(np.abs(rich[-1] - rich[-2])))
+        period_uncertainty = float(abs(rich_p[-1] - rich_p[-2]))
+        d = np.max(np.abs(np.diff(zs, axis=0)), axis=1)
+        order = float(np.log2(d[-2] / d[-1]))
+    else:
+        uncertainty, order = float(np.max(np.abs(zs[1] - zs[0]))), None
+        period_uncertainty = float(abs(periods[1] - periods[0]))
+    return {"dt": np.asarray(dts), "gaits": zs, "period": periods,
+            "fixed_point_uncertainty": np.asarray(unc), "converged": bool(conv),
+            "theta": float(rich[-1, 0]), "dtheta": float(rich[-1, 1]),
+            "period_limit": float(rich_p[-1]), "uncertainty": uncertainty,
+            "period_uncertainty": period_uncertainty, "order": order}
 
 
 #: Finite-difference steps of ``contact_gait_eigenvalues``: along the map's steep direction
@@ -234,54 +512,43 @@ FD_STEEP_STEP = 5e-4
 FD_FLAT_STEP = 2e-2
 
 
-def _central_columns(step, z, directions, steps):
-    """Central differences of ``step((θ, θ')) -> (θ, θ')`` along ``directions`` (k, 2):
-    the (2, k) matrix of directional derivatives."""
-    cols = []
-    for d, h in zip(directions, steps, strict=True):
-        cols.append((step(z + h * d) - step(z - h * d)) / (2.0 * h))
-    return np.column_stack(cols)
-
-
 def step_map_eigenvalues(step, z, steep_step: float = FD_STEEP_STEP,
                          flat_step: float = FD_FLAT_STEP) -> np.ndarray:
-    """Eigenvalues of the Jacobian of a step map ``step(z) -> P(z)`` ((2,) NumPy each) at
-    ``z``, by central finite differences (8 evaluations of ``step``).
+    """Eigenvalues of the Jacobian of a step map at ``z`` (2,) by central finite
+    differences: ``step(points)`` maps (k, 2) slice points to (k, 2), and is called twice
+    with 4 points.
 
     The passive gait's Jacobian is nearly of rank one (singular values ~12 and ~0.03 at
     γ = 0.009) and the map curves strongly along its steep direction, while its eigenvalues
     (modulus 0.59) hang on the small singular value. So: a first pass along θ and θ' with
     ``steep_step`` gives the two singular directions; the second differences along the
-    steep one with ``steep_step`` (where the change is ~12 × the step, far above the
-    time-stepped map's O(dt) jumps) and along the flat one with the larger ``flat_step``
-    (where the map is nearly constant and a small step would see only the jumps).
-    Measured: on the ODE walker's map (RK4 h = 1e-3) this gives -0.1912 ± 0.5576i against
-    the exact -0.1901 ± 0.5576i; on the time-stepped map at dt = 1e-3 the O(dt) jumps
-    (~1e-4 rad) leave the estimate uncertain by a few 0.01 (e.g. -0.24 ± 0.58i), so read it
-    as an estimate of the modulus and the sign of the real part, not to more digits.
+    steep one with ``steep_step`` and along the flat one with the larger ``flat_step``
+    (where the map is nearly constant). Measured: on the ODE walker's map (RK4 h = 1e-3)
+    this gives -0.1912 ± 0.5576i against the exact -0.1901 ± 0.5576i.
     """
     z = np.asarray(z, float)
-    coarse = _central_columns(step, z, np.eye(2), (steep_step, steep_step))
+
+    def central(directions, steps):
+        d = np.asarray(directions, float) * np.asarray(steps, float)[:, None]
+        out = step(np.concatenate([z + d, z - d]))
+        k = d.shape[0]
+        return ((out[:k] - out[k:]) / (2.0 * np.asarray(steps, float)[:, None])).T
+
+    coarse = central(np.eye(2), (steep_step, steep_step))
     _, _, vt = np.linalg.svd(coarse)
     basis = vt.T  # columns: steep, flat direction
-    along = _central_columns(step, z, basis.T, (steep_step, flat_step))
+    along = central(basis.T, (steep_step, flat_step))
     return np.linalg.eigvals(along @ np.linalg.inv(basis))
 
 
 def contact_gait_eigenvalues(theta: float, dtheta: float,
                              walker: CompassContact | None = None,
                              settings: ts.TimeStepSettings | None = None,
-                             dtype: str = "float64", **steps) -> np.ndarray:
-    """Finite-difference estimate of the time-stepped step map's eigenvalues at
-    ``(theta, dtheta)`` (``step_map_eigenvalues``; one start at a time, so the compilation
-    of ``find_contact_gait``'s single-start map is reused). RuntimeError if a difference
-    point does not strike."""
-
-    def step(z):
-        m = contact_step_map(z[:1], z[1:], walker, settings, dtype=dtype)
-        if int(m["status"][0]) != GOAL:
-            raise RuntimeError(f"a finite-difference point {z} of the step map does not "
-                               f"strike (status {int(m['status'][0])})")
-        return np.array([m["theta"][0], m["dtheta"][0]])
-
-    return step_map_eigenvalues(step, (theta, dtheta), **steps)
+                             **steps) -> np.ndarray:
+    """Finite-difference estimate of the eigenvalues of the located step map
+    (``located_step_map``, float64) at ``(theta, dtheta)`` (``step_map_eigenvalues``; the
+    batches of ``GaitMap``, so the gait search's compilation is reused). RuntimeError if a
+    difference point does not strike."""
+    walker = CompassContact() if walker is None else walker
+    settings = contact_walker_settings() if settings is None else settings
+    return step_map_eigenvalues(GaitMap(walker, settings), (theta, dtheta), **steps)

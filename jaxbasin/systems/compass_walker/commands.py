@@ -76,6 +76,8 @@ def find_gait(slope: float, dt: float, tol: float, max_iter: int, guess) -> dict
                                  h=dt, tol=tol, max_iter=max_iter)
     return {"theta": g.theta, "dtheta": g.dtheta, "period": g.period,
             "eigenvalues": g.eigenvalues, "iterations": g.newton_iterations, "change": None,
+            # find_period_one_gait raises unless its last Newton correction was below tol
+            "converged": True, "uncertainty": tol,
             "eigenvalues_method": "exact Jacobian of the RK4 step map (jax.jacfwd)"}
 
 
