@@ -106,6 +106,27 @@ def _forward_kinematics_checks():
     assert abs(w4.total_mass() - 75.0) < 1e-9 and abs(w7.total_mass() - 75.0) < 1e-9
 
 
+def test_documented_foot_inertia_and_stance_width():
+    """The numbers the docs quote (issue 25, item 5): the seven-link foot's inertia about
+    the ankle, by the parallel-axis theorem from the segment table, is the stance's
+    ``M[7, 7]`` (AD of the kinematics) and 0.0243 kg m²; the standing four-link feet are
+    2 L sin 0.15 = 0.285 m apart."""
+    w7 = SevenLinkWalker()
+    s = w7.segments()
+    _, toe_front, ankle_h = s["foot_geometry"]
+    about_ankle = s["foot"].inertia + s["foot"].mass * ((0.5 * toe_front) ** 2
+                                                        + (0.5 * ankle_h) ** 2)
+    m = np.asarray(w7.mass_matrix(w7.stance_q(jnp.float32)))
+    np.testing.assert_allclose(m[7, 7], about_ankle, rtol=1e-5)
+    np.testing.assert_allclose(m[8, 8], about_ankle, rtol=1e-5)
+    assert round(about_ankle, 4) == 0.0243
+    w4 = FourLinkWalker()
+    feet = np.asarray(w4.contact_points(w4.stance_q(jnp.float32)))[:2, 0]
+    leg = w4.segments()["thigh"].length + w4.segments()["shank"].length
+    np.testing.assert_allclose(feet[0] - feet[1], 2 * leg * np.sin(0.15), rtol=1e-5)
+    assert round(float(feet[0] - feet[1]), 3) == 0.285
+
+
 def test_bias_forces_equal_the_lagrangian_of_eq_2_9():
     """``forces`` uses ``H = Jᵀ M_bc (J' q' + g)``; eq. 2.9 by AD must give the same."""
     with jax.enable_x64(True):

@@ -315,7 +315,7 @@ class FourLinkWalker(_Walker, _WalkerParameters):
         800 and 10 (ours; 40 diverges at Δt = 5 ms once a foot lifts, see the module
         docstring).
       stance_angle: the reference stance's hip angles ``±stance_angle`` (rad, in [0, 0.6]).
-        Default 0.15 (feet 0.24 m apart for the default body).
+        Default 0.15 (feet 2 × 0.954 m × sin 0.15 = 0.285 m apart for the default body).
       hip_torque: T of the torque patterns (N m). Default 60.
       fall_contacts: solve the fall contacts too (static). Default True; False leaves them
         to ``fallen`` (module docstring, "Fall contacts as sensors").
@@ -407,8 +407,10 @@ class SevenLinkWalker(_Walker, _WalkerParameters):
 
     def _joint_gains(self, dtype):
         """As the four-link walker's, with ``ankle_stiffness``, ``ankle_damping`` on the
-        ankles: the foot's inertia about the ankle (0.008 kg m² for the default body) makes
-        the hips' gains unstable there for an explicit PD (``k_p Δt² / I`` = 2.5 at 5 ms)."""
+        ankles: the foot's inertia about the ankle (0.0243 kg m² for the default body: 0.0115
+        about its centre of mass plus 1.0875 kg × (0.108 m)², the ``M[7, 7]`` of the stance)
+        makes the hips' gains unstable there for an explicit PD (``k_d Δt / I`` = 2.1 at
+        5 ms, above the limit of about 2 in the module docstring; ``k_p Δt² / I`` = 0.82)."""
         kp, kd = super()._joint_gains(dtype)
         return kp.at[7:9].set(self.ankle_stiffness), kd.at[7:9].set(self.ankle_damping)
 

@@ -66,45 +66,82 @@ def plot_stick_strip(run: dict, contact_names, n_frames: int = 8, spacing: float
     return fig
 
 
-def _basin_panel(ax, validation, mask, name, precision, recall):
-    """One read-out ``mask`` (n0, n1) against the simulated reference, on ``ax``."""
+def _extent(validation):
+    lean, vel = validation["lean"], validation["velocity"]
+    dl, dv = lean[1] - lean[0], vel[1] - vel[0]
+    return (lean[0] - dl / 2, lean[-1] + dl / 2, vel[0] - dv / 2, vel[-1] + dv / 2)
+
+
+def _axes_labels(ax):
+    ax.set_xlabel("torso lean θ (rad, > 0 back)")
+    ax.set_ylabel("hip velocity (m/s, > 0 forward)")
+
+
+def _basin_panel(ax, validation, mask, name, precision, recall, mark_greedy=False):
+    """One read-out ``mask`` (n0, n1) against the table-free reference, on ``ax``."""
     lean, vel = validation["lean"], validation["velocity"]
     ref = validation["reference"]
     code = mask.astype(int) * 2 + ref.astype(int)  # 0 neither, 1 ref only, 2 mask only, 3 both
     cmap = ListedColormap(["#f2f2f2", "#e8a33d", "#7aa6d6", "#2b6cb0"])
-    dl, dv = lean[1] - lean[0], vel[1] - vel[0]
     ax.imshow(code.T, origin="lower", cmap=cmap, vmin=-0.5, vmax=3.5, aspect="auto",
-              extent=(lean[0] - dl / 2, lean[-1] + dl / 2, vel[0] - dv / 2, vel[-1] + dv / 2))
-    greedy = validation["greedy"]
-    ll, vv = np.meshgrid(lean, vel, indexing="ij")
-    ax.scatter(ll[greedy], vv[greedy], s=6, c="k", marker=".", label="greedy policy recovers")
-    for c, lab in ((3, f"{name} and simulated"), (2, f"{name} only"), (1, "simulated only"),
+              extent=_extent(validation))
+    if mark_greedy and "greedy" in validation:
+        greedy = validation["greedy"]
+        ll, vv = np.meshgrid(lean, vel, indexing="ij")
+        ax.scatter(ll[greedy], vv[greedy], s=6, c="k", marker=".",
+                   label="greedy policy alone recovers")
+    for c, lab in ((3, f"{name} and reference"), (2, f"{name} only"), (1, "reference only"),
                    (0, "neither")):
         ax.fill_between([], [], color=cmap(c), label=lab)
     ax.legend(fontsize=7, loc="upper right", framealpha=0.85)
-    ax.set_xlabel("torso lean θ (rad, > 0 back)")
-    ax.set_ylabel("hip velocity (m/s, > 0 forward)")
-    ax.set_title(f"{name}: {int(mask.sum())} cells, precision {precision:.2f}, "
+    _axes_labels(ax)
+    ax.set_title(f"{name}: {int(mask.sum())} pushes, precision {precision:.2f}, "
                  f"recall {recall:.2f}", fontsize=9)
 
 
+def _reference_panel(ax, fig, validation):
+    """The reference: recovering exhaustive sequences per push; pushes only the
+    cross-entropy search recovers marked x."""
+    count = np.asarray(validation["count"], float)
+    total = int(validation.get("sequences_per_push", 25))
+    shown = np.where(count > 0, count, np.nan)
+    im = ax.imshow(shown.T, origin="lower", cmap="viridis", vmin=1, vmax=total, aspect="auto",
+                   extent=_extent(validation))
+    ax.set_facecolor("#f2f2f2")
+    fig.colorbar(im, ax=ax, label=f"recovering sequences of the {total} exhaustive")
+    ce = np.asarray(validation.get("ce_found", np.zeros_like(count, bool)), bool)
+    ll, vv = np.meshgrid(validation["lean"], validation["velocity"], indexing="ij")
+    ax.scatter(ll[ce], vv[ce], s=22, c="tab:red", marker="x",
+               label="recovered by the cross-entropy search only")
+    if ce.any():
+        ax.legend(fontsize=7, loc="upper right", framealpha=0.85)
+    _axes_labels(ax)
+    ax.set_title(f"reference (no table): {int(validation['reference'].sum())} pushes "
+                 "recovered (grey: none)", fontsize=9)
+
+
 def plot_push_basin(validation: dict, title: str | None = None) -> Figure:
-    """The push-recovery basin's two read-outs against direct simulation
-    (``validate_push_basin`` output), side by side: ``max Q > eps`` (``learned``) and the
-    verified basin (``verified``, when present); each cell coloured by read-out / simulated
-    membership, precision and recall in each panel's title."""
+    """The push-recovery basin (``validate_push_basin`` output): the table-free reference
+    (recovering exhaustive sequences per push, ``count``; cross-entropy-only pushes,
+    ``ce_found``), then the two read-outs of the table against it: ``max Q > eps``
+    (``learned``) and the verified read-out with its witnesses re-checked under the 3 s
+    hold (``verified``); each cell coloured by read-out / reference membership, precision
+    and recall in each panel's title. Without ``count`` the reference panel is left out."""
     panels = [("max Q > eps", validation["learned"], validation["precision"],
-               validation["recall"])]
+               validation["recall"], False)]
     if "verified" in validation:
-        panels.append(("verified", validation["verified"], validation["verified_precision"],
-                       validation["verified_recall"]))
-    fig = Figure(figsize=(5.6 * len(panels), 4.8))
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
-    for ax, (name, mask, prec, rec) in zip(axes, panels, strict=True):
-        _basin_panel(ax, validation, mask, name, prec, rec)
-    fig.suptitle(title or f"four-link push recovery: {int(validation['reference'].sum())} "
-                          f"of {validation['reference'].size} pushes recovered in simulation",
-                 fontsize=10)
+        panels.append(("verified (3 s hold)", validation["verified"],
+                       validation["verified_precision"], validation["verified_recall"], True))
+    with_ref = "count" in validation
+    n = len(panels) + int(with_ref)
+    fig = Figure(figsize=(5.6 * n, 4.8))
+    axes = list(fig.subplots(1, n, squeeze=False)[0])
+    if with_ref:
+        _reference_panel(axes.pop(0), fig, validation)
+    for ax, (name, mask, prec, rec, greedy) in zip(axes, panels, strict=True):
+        _basin_panel(ax, validation, mask, name, prec, rec, mark_greedy=greedy)
+    fig.suptitle(title or "four-link push recovery: recovered = back in the standing set "
+                          "within 3 s, then held 3 s by the holding PD alone", fontsize=10)
     fig.tight_layout()
     return fig
 
