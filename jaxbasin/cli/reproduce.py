@@ -2,7 +2,8 @@
 report (``jaxbasin.problems.reproduce``, ``jaxbasin.problems.report``).
 
     jaxbasin reproduce [SYSTEM ...] [--quick] [--only KEY,KEY] [--out runs/reproduce]
-                       [--jobs N] [--list]
+                       [--jobs N | --scheduler tcp://HOST:PORT | --scheduler-file FILE]
+                       [--resume] [--list]
 
 The experiments are the entries the systems' problems declare (``Problem.reproductions``),
 in the problems' order; ``SYSTEM ...`` keeps those of the systems named, ``--only`` those
@@ -10,7 +11,9 @@ of the keys named. Writes ``DIR/<key>/`` per experiment (its arrays, ``summary.j
 ``sweep.json``, PNGs), ``DIR/report.md``, ``DIR/report.html`` (self-contained: figures
 embedded) and ``DIR/reproduce.json`` (every experiment's settings and numbers). One
 progress line per experiment on stderr. Two experiments run at once by default
-(``--jobs``), each in its own process: compiling, most of a quick run, uses one core. Exit
+(``--jobs``), each in its own process: compiling, most of a quick run, uses one core;
+``--scheduler`` hands them to a Dask cluster instead and ``--resume`` keeps the
+experiments that finished under ``--out`` (docs/cluster.md). Exit
 status 0 if every experiment ran (whatever its comparisons say), 1 if one failed, 130 if
 interrupted (the report then covers the finished ones).
 Wire it into the main parser with ``add_reproduce_parser(subparsers)``.
@@ -45,7 +48,12 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     p.add_argument("--jobs", type=positive_int, default=None,
                    help="experiments run at once, each in its own process (default: 2 on "
-                        "a machine with 2 or more cores, else 1)")
+                        "a machine with 2 or more cores, else 1; with --scheduler: the "
+                        "cluster's workers)")
+    from jaxbasin.cli.plans import add_options
+    from jaxbasin.problems.distribute import cluster_options
+
+    add_options(p, cluster_options(None))
     p.add_argument("--list", action="store_true",
                    help="list the experiments (key, system, figures, full-size command) and "
                         "exit")
@@ -111,9 +119,15 @@ def cmd_reproduce(args) -> int:
                "--list names them, --only runs them)") if left_out else ""
     print(f"jaxbasin reproduce: {len(runs)} experiment(s) at {mode} into {out}/{skipped}",
           file=sys.stderr, flush=True)
+    from jaxbasin.problems.distribute import backend_of, close_backend
+
     jobs = args.jobs or min(2, os.cpu_count() or 1)
-    record = reproduce(out, quick=args.quick, only=only, on_event=progress, jobs=jobs,
-                       systems=systems)
+    backend = backend_of(args, jobs if len(runs) > 1 else 1)
+    try:
+        record = reproduce(out, quick=args.quick, only=only, on_event=progress, jobs=jobs,
+                           systems=systems, backend=backend, resume=args.resume)
+    finally:
+        close_backend(backend)
     command = ["jaxbasin reproduce"] + list(args.systems) + \
         (["--quick"] if args.quick else []) + \
         ([f"--only {args.only}"] if args.only else []) + [f"--out {args.out}"]

@@ -3,6 +3,7 @@ the agreement with the reference against cell size (thesis §7.2, first open que
 
 from __future__ import annotations
 
+from jaxbasin.cli.plans import add_options
 from jaxbasin.core.jsonio import dumps, write_json
 from jaxbasin.problems import registry
 from jaxbasin.problems.checks import (
@@ -15,6 +16,19 @@ from jaxbasin.problems.checks import (
     seed_int,
     warn,
 )
+from jaxbasin.problems.distribute import backend_of, close_backend, cluster_options
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``--seeds``: distinct integers in [0, 2^63) separated by commas."""
+    try:
+        seeds = tuple(seed_int(v) for v in text.split(","))
+    except Exception:
+        raise ValueError(f"--seeds must be integers in [0, 2^63) like 0,1, got {text!r}") \
+            from None
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds must be distinct, got {text!r}")
+    return seeds
 
 
 def cmd_sweep(args) -> int:
@@ -54,13 +68,22 @@ def cmd_sweep(args) -> int:
 
     def show(row):
         if not args.json:
-            print(f"grid {','.join(map(str, row.grid)):>14}  cells {row.cells:>10,}  "
+            print(f"grid {','.join(map(str, row.grid)):>14}  seed {row.seed}  "
+                  f"cells {row.cells:>10,}  "
                   f"episodes {row.episodes:>10,}  {row.seconds:7.1f} s  IoU {row.iou:.3f}  "
                   f"precision {row.precision:.3f}  recall {row.recall:.3f}", flush=True)
 
-    rows = sweep(args.system, grids, per_cell, seed=args.seed, on_row=show)
+    seeds = parse_seeds(args.seeds) if args.seeds else (args.seed,)
+    backend = backend_of(args)
+    try:
+        rows = sweep(args.system, grids, per_cell, on_row=show, seeds=seeds, backend=backend,
+                     out=out, resume=args.resume)
+        where = backend.describe()
+    finally:
+        close_backend(backend)
     table = {"system": args.system, "episodes_per_cell": per_cell,
-             "seed": args.seed, "rows": [r.as_dict() for r in rows]}
+             "seed": seeds[0], "seeds": list(seeds), **where,
+             "rows": [r.as_dict() for r in rows]}
     write_json(out / "sweep.json", table)
     fig = plot_sweep(sweep_curves(rows), args.system)
     fig.savefig(out / "sweep.png", dpi=110)
@@ -87,6 +110,11 @@ def add_sweep_parser(sub) -> None:
                         ")")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="integer in [0, 2^63), the same for every grid (default 0)")
-    p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM)")
+    p.add_argument("--seeds", default=None, metavar="S1,S2",
+                   help="several seeds: one row per grid and seed (instead of --seed)")
+    p.add_argument("--out", help="output folder (default runs/sweep-SYSTEM): sweep.json, "
+                                 "sweep.png and one task folder per row")
+    add_options(p, cluster_options(1, "rows learned at once in local worker processes "
+                                      "(default 1: this process, one row after another)"))
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)

@@ -362,6 +362,13 @@ def run_one(entry: Reproduction, out, quick: bool = False) -> dict:
     (figure paths relative to ``out``)."""
     folder = Path(out) / entry.key
     folder.mkdir(parents=True, exist_ok=True)
+    return run_entry(entry, folder, quick)
+
+
+def run_entry(entry: Reproduction, folder, quick: bool = False) -> dict:
+    """``run_one`` with the entry's files in ``folder`` (which becomes ``out/<key>``: the
+    figure paths read ``<key>/...``)."""
+    folder = Path(folder)
     record = {k: getattr(entry, k) for k in ("key", "figure", "title", "section", "claim",
                                              "command", "quick", "systems")}
     t0, c0 = time.perf_counter(), time.process_time()
@@ -378,51 +385,29 @@ def run_one(entry: Reproduction, out, quick: bool = False) -> dict:
         return record
     record.update(status="ok", seconds=time.perf_counter() - t0,
                   cpu_seconds=time.process_time() - c0, **_json_ready(asdict(outcome)))
-    record["figures"] = [str(Path(p).resolve().relative_to(Path(out).resolve()))
-                         for p in record["figures"]]
+    record["figures"] = [_figure_path(entry.key, folder, p) for p in record["figures"]]
     return record
 
 
-def _worker_init(problem_files) -> None:
-    """A worker process: figures to files only, the parent's problem files loaded."""
-    import matplotlib
-
-    from jaxbasin.problems.registry import load_problem_files
-
-    matplotlib.use("Agg")
-    load_problem_files(list(problem_files))
-
-
-def _worker_run(key: str, out: str, quick: bool) -> dict:
-    return run_one(reproductions([key])[0], out, quick)
-
-
-def _run_pooled(entries, out, quick, jobs, on_event):
-    """Run ``entries`` in ``jobs`` worker processes (spawned: each compiles its own
-    programs, so the two cores compile two experiments at once); yields (index, record)
-    as they finish, starting the next entry whenever a worker is free."""
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    from jaxbasin.problems import registry
-
-    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init,
-                               initargs=(registry.loaded_problem_files(),))
-    todo = sorted(enumerate(entries), key=lambda ie: -ie[1].quick_seconds)
-    running = {}
+def _figure_path(key: str, folder: Path, path) -> str:
     try:
-        while todo or running:
-            while todo and len(running) < jobs:
-                i, entry = todo.pop(0)
-                if on_event:
-                    on_event("start", i, len(entries), entry, None)
-                running[pool.submit(_worker_run, entry.key, str(out), quick)] = i
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield running.pop(future), future.result()
-    finally:
-        pool.shutdown(wait=not todo and not running, cancel_futures=True)
+        return f"{key}/{Path(path).resolve().relative_to(folder.resolve()).as_posix()}"
+    except ValueError:  # drawn outside the entry's folder
+        return str(path)
+
+
+def reproduce_task(settings: dict, folder) -> dict:
+    """One entry as a task (``jaxbasin.cluster.Task``'s ``fn``): the entry
+    ``settings["key"]`` at ``settings["quick"]`` with its files in ``folder``; returns its
+    record (``run_entry``). The JSON files the entry wrote name ``out/<key>``, not the
+    staging folder they were written in."""
+    record = run_entry(reproductions([settings["key"]])[0], folder, settings["quick"])
+    staging, final = str(folder), str(Path(folder).with_name(settings["key"]))
+    for path in Path(folder).rglob("*.json"):
+        text = path.read_text()
+        if staging in text:
+            path.write_text(text.replace(staging, final))
+    return record
 
 
 def planned(only=None, systems=None, quick: bool = False):
@@ -435,7 +420,7 @@ def planned(only=None, systems=None, quick: bool = False):
 
 
 def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1,
-              systems=None) -> dict:
+              systems=None, backend=None, resume: bool = False) -> dict:
     """Run the entries (all, those of the problems named in ``systems``, and of those the
     keys in ``only``) into ``out``; returns the run's record (plain data, what
     ``reproduce.json`` holds): ``quick``, ``only``, ``systems``, ``jobs``, ``machine``,
@@ -446,11 +431,19 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1,
     ``only`` naming them runs them) and ``not_reproduced`` (those entries with their reason
     and command, then ``NOT_REPRODUCED``).
 
-    ``jobs`` > 1 runs that many experiments at once in worker processes (the entries must
-    then be declared by problems the workers load too: built-in ones, or problem files
-    loaded with ``registry.load_problem_files``); ``on_event(kind, i, n, entry, record)`` is
-    called with kind "start" and "done" (record None at "start"). Ctrl-C stops the run; the
-    finished experiments are kept (``interrupted`` True)."""
+    Each entry is a task (``reproduce_task``, ``jaxbasin.cluster``) with its result folder
+    ``out/<key>``, run on ``backend`` (default: ``jobs`` local processes; ``jobs`` > 1
+    needs entries declared by problems the workers load too: built-in ones, or problem
+    files loaded with ``registry.load_problem_files``), the longest (``quick_seconds``)
+    first. ``resume``: the entries that finished ("ok") under ``out`` with the same
+    settings are not rerun. ``on_event(kind, i, n, entry, record)`` is called with kind
+    "start" and "done" (record None at "start"). Ctrl-C stops the run; the finished
+    experiments are kept (``interrupted`` True)."""
+    import shutil
+
+    from jaxbasin.cluster.backends import LocalBackend
+    from jaxbasin.cluster.tasks import Task, read_record, result_folder, run_tasks
+    from jaxbasin.problems.distribute import worker_init
     from jaxbasin.problems.registry import names
 
     entries, left_out = planned(only, systems, quick)
@@ -459,20 +452,31 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1,
     t0, c0 = time.perf_counter(), time.process_time()
     started = time.strftime("%Y-%m-%d %H:%M:%S")
     records, interrupted = {}, False
+    if backend is None:
+        backend = LocalBackend(jobs if jobs > 1 and len(entries) > 1 else 1)
+    pooled = not (isinstance(backend, LocalBackend) and backend.jobs == 1)
+    tasks = [Task(e.key, reproduce_task, {"key": e.key, "quick": bool(quick)},
+                  cost=e.quick_seconds) for e in entries]
+    index = {t.key: i for i, t in enumerate(tasks)}
+    if resume:  # a failed experiment is run again
+        for t in tasks:
+            old = read_record(result_folder(out, t.key))
+            if old is not None and old.get("summary", {}).get("status") != "ok":
+                shutil.rmtree(result_folder(out, t.key))
 
-    def serial():
-        for i, entry in enumerate(entries):
-            if on_event:
-                on_event("start", i, len(entries), entry, None)
-            yield i, run_one(entry, out, quick)
+    def start(task):
+        if on_event:
+            on_event("start", index[task.key], len(entries), entries[index[task.key]], None)
 
-    runs = _run_pooled(entries, out, quick, jobs, on_event) if jobs > 1 and len(entries) > 1 \
-        else serial()
+    def done(task, record, reused):
+        i = index[task.key]
+        records[i] = record["summary"] | ({"reused": True} if reused else {})
+        if on_event:
+            on_event("done", i, len(entries), entries[i], records[i])
+
     try:
-        for i, record in runs:
-            records[i] = record
-            if on_event:
-                on_event("done", i, len(entries), entries[i], record)
+        run_tasks(tasks, out, backend, resume=resume, init=worker_init(), on_start=start,
+                  on_done=done)
     except KeyboardInterrupt:
         interrupted = True
     owned = owned_reproductions()
@@ -482,9 +486,11 @@ def reproduce(out, quick: bool = False, only=None, on_event=None, jobs: int = 1,
     return {"quick": bool(quick), "only": None if only is None else [e.key for e in entries],
             "systems": None if systems is None else
             list(dict.fromkeys(name for name, _ in owned_reproductions(systems))),
-            "jobs": jobs, "started": started, "machine": machine(),
+            "jobs": jobs, **({} if isinstance(backend, LocalBackend) else
+                             {"scheduler": backend.describe().get("scheduler")}),
+            "started": started, "machine": machine(),
             "seconds": time.perf_counter() - t0,
-            "cpu_seconds": parent + (sum(r["cpu_seconds"] for r in ordered) if jobs > 1
+            "cpu_seconds": parent + (sum(r["cpu_seconds"] for r in ordered) if pooled
                                      else 0.0),
             "interrupted": interrupted, "experiments": ordered,
             "uncovered": [n for n in names() if n not in covered],
@@ -510,5 +516,6 @@ def left_out_notes(entries, quick: bool) -> list[tuple[str, str]]:
 __all__ = ["NOT_REPRODUCED", "Check", "Outcome", "Reproduction", "at_least", "basin_checks",
            "basin_scores", "bracket_scores", "learn_numbers", "learn_run", "learn_settings",
            "left_out_notes", "owned_reproductions", "planned", "replace_fields", "reproduce",
-           "reproduction_systems", "reproductions", "run_one", "save_png", "sweep_run",
+           "reproduce_task", "reproduction_systems", "reproductions", "run_entry", "run_one",
+           "save_png", "sweep_run",
            "within"]

@@ -221,11 +221,19 @@ def _chunk_keys(task, cells, cell_ids, samples: int, seed, hold: int = 1):
 _chunk_keys_jit = jax.jit(_chunk_keys, static_argnums=(3, 5))
 
 
+def chunk_cells(task, samples: int, chunk_decisions: int = 1 << 18) -> int:
+    """Cells per compiled call of ``sample_keys``: about ``chunk_decisions`` decisions."""
+    return max(1, min(task.n_cells, chunk_decisions // (task.n_actions * samples)))
+
+
 def sample_keys(task, cells, samples: int, seed: int = 0, chunk_decisions: int = 1 << 18,
-                hold: int = 1) -> np.ndarray:
-    """Raw successor keys (S, A, K) int32 of every cell (module docstring), computed in
-    chunks of about ``chunk_decisions`` decisions (one compiled shape; the last chunk is
-    padded). The points depend on (seed, cell, sample) only, not on the chunking."""
+                hold: int = 1, start: int = 0, stop: int | None = None) -> np.ndarray:
+    """Raw successor keys (stop - start, A, K) int32 of cells ``start .. stop - 1`` (default
+    every cell; module docstring), computed in chunks of ``chunk_cells`` cells (one compiled
+    shape; the last chunk is padded with the cells that follow, modulo S). The points
+    depend on (seed, cell, sample) only; a range whose ``start`` is a multiple of
+    ``chunk_cells`` makes the very calls the whole build makes, so its keys are the same
+    bits (``jaxbasin.transitions.chunks``)."""
     if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
         raise ValueError(f"samples must be a positive integer, got {samples!r}")
     if not isinstance(seed, int) or not 0 <= seed < 2**32:
@@ -233,14 +241,18 @@ def sample_keys(task, cells, samples: int, seed: int = 0, chunk_decisions: int =
     if not isinstance(hold, int) or isinstance(hold, bool) or hold < 1:
         raise ValueError(f"hold must be a positive integer, got {hold!r}")
     s, a = task.n_cells, task.n_actions
-    c = max(1, min(s, chunk_decisions // (a * samples)))
-    out = np.empty((s, a, samples), np.int32)
+    stop = s if stop is None else stop
+    if not 0 <= start < stop <= s:
+        raise ValueError(f"cell range must satisfy 0 <= start < stop <= {s}, got "
+                         f"{start}, {stop}")
+    c = chunk_cells(task, samples, chunk_decisions)
+    out = np.empty((stop - start, a, samples), np.int32)
     seed32 = jnp.uint32(seed)
-    for lo in range(0, s, c):
-        hi = min(lo + c, s)
+    for lo in range(start, stop, c):
+        hi = min(lo + c, stop)
         ids = np.arange(lo, lo + c, dtype=np.int32) % s
-        out[lo:hi] = np.asarray(_chunk_keys_jit(task, cells, jnp.asarray(ids), samples,
-                                                seed32, hold))[: hi - lo]
+        out[lo - start:hi - start] = np.asarray(_chunk_keys_jit(
+            task, cells, jnp.asarray(ids), samples, seed32, hold))[: hi - lo]
     return out
 
 
@@ -296,6 +308,11 @@ def compress(raw: np.ndarray, n_cells: int, n_goal: int, samples: int,
                            info or {})
 
 
+def goal_count(task) -> int:
+    """Goal cells of ``task`` in the key space (``task.n_goal``; 1 without ``goal_cell``)."""
+    return int(getattr(task, "n_goal", 1)) if hasattr(task, "goal_cell") else 1
+
+
 def build_table(task, cells=None, samples: int = 8, seed: int = 0,
                 chunk_decisions: int = 1 << 18, hold: int = 1) -> TransitionTable:
     """The transition table of ``task`` with ``samples`` points per cell (module
@@ -309,8 +326,7 @@ def build_table(task, cells=None, samples: int = 8, seed: int = 0,
     cells = GridCells(task) if cells is None else cells
     t0 = time.perf_counter()
     raw = sample_keys(task, cells, samples, seed, chunk_decisions, hold)
-    n_goal = int(getattr(task, "n_goal", 1)) if hasattr(task, "goal_cell") else 1
-    table = compress(raw, task.n_cells, n_goal, samples)
+    table = compress(raw, task.n_cells, goal_count(task), samples)
     return TransitionTable(table.n_cells, table.n_actions, table.n_goal, samples,
                            table.indptr, table.keys, table.counts,
                            time.perf_counter() - t0, {"seed": seed, "hold": hold})
