@@ -47,6 +47,7 @@ def kernel_name(tmp_path_factory):
 def test_there_are_chapter_notebooks():
     names = {p.name for p in NOTEBOOKS}
     assert "quickstart.ipynb" in names and len(names) >= 5, names
+    assert "deep_rl_vs_tabular.ipynb" in names  # issue 29: PPO's basin over the tabular one
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
