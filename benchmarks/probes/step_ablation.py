@@ -6,9 +6,10 @@ B = 65536 slots on the thesis task (``walker_setup``), states taken after 20 lea
 (a realistic mix). Each part runs 16 times inside one compiled ``fori_loop`` (inputs varied
 per iteration so nothing is hoisted); printed: milliseconds per step, best of 25 calls.
 Parts: the whole ``learn_step``; the vmapped ``decision_step`` (all events and tests); the
-same 16 vector-field evaluations as plain RK4 without events or terminal tests (a floor for
-the integrator); cell indices; the table-row gathers with max/argmax; the scatter update;
-and restart-state sampling.
+same 16 vector-field evaluations as plain RK4 without events or terminal tests, its substeps
+in a ``fori_loop`` with k1 carried over as the integrator's (a floor for the integrator);
+cell indices; the table-row gathers with max/argmax; the scatter update; and restart-state
+sampling.
 """
 
 from __future__ import annotations
@@ -58,10 +59,20 @@ def main():
     a = jnp.full((batch,), 3, jnp.int32)
 
     def plain_rk4(x, act):
+        # The substeps in a fori_loop with k1 carried over, as the integrator runs them: a
+        # Python loop let XLA fuse the substeps into each other and recompute every stage
+        # (15.5 ms, more than the whole decision: issue 26).
         u, h = walker.actions[act], walker.interval / walker.substeps
-        for _ in range(walker.substeps):
-            x = rk4_step(lambda y: walker.vector_field(y, u, 0), x, h)
-        return x
+
+        def f(y):
+            return walker.vector_field(y, u, 0)
+
+        def substep(_, c):
+            y, k1 = c
+            y = rk4_step(f, y, h, k1=k1)
+            return y, f(y)
+
+        return jax.lax.fori_loop(0, walker.substeps, substep, (x, f(x)))[0]
 
     @jax.jit
     def update_loop(q, s):

@@ -11,6 +11,9 @@ The loops here are generic; a system brings its dynamics as a twin, written in i
 - ``numpy_q``: ``numpy_vectorized``, the hand-vectorized NumPy Q learner over the batch
   (float32 RK4 on component arrays, finished episodes dropped, ``np.add.at`` updates), with
   the system's ``NumpyTwin`` (vector field, terminal sets, events).
+- ``numba_q``: ``numba_learn``, the engine's own algorithm (slots, counter hashes, the same
+  decision and update) compiled by numba, parallel over tiles of slots, with the system's
+  ``NumbaTwin`` kernels; numba (the ``speed`` extra) is imported only when a twin is built.
 - ``scipy_episodes``: ``scipy_per_episode``, one episode at a time with the system's
   ``ScipyTwin`` (one ``solve_ivp`` per decision), as the thesis did; needs scipy, an
   optional dependency imported only when the baseline runs.

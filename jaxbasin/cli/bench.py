@@ -159,13 +159,18 @@ def print_episodes_record(rec: dict) -> None:
           f"{rec['interval'] / rec['substeps']:.4g}, {rec['devices']} device(s), "
           f"{rec['machine']['cores']} CPUs")
     print(f"  {'batch':>8} {'JAX ep/s':>12} {'substeps/s':>14} {'compile s':>9} "
-          f"{'NumPy ep/s':>12} {'NumPy full':>12} {'peak RSS +MiB':>13}")
+          f"{'NumPy ep/s':>12} {'NumPy full':>12} {'numba ep/s':>12} {'peak RSS +MiB':>13}")
     for r in rec["per_batch"]:
         npv = (r.get("numpy_vectorized") or {}).get("episodes_per_s")
         npf = (r.get("numpy_vectorized_full_horizon") or {}).get("episodes_per_s")
+        nbv = (r.get("numba") or {}).get("episodes_per_s")
         print(f"  {r['batch']:>8} {_fmt(r['episodes_per_s']):>12} "
               f"{r['substeps_per_s']:>14.3g} {r['compile_seconds']:>9.1f} {_fmt(npv):>12} "
-              f"{_fmt(npf):>12} {r['peak_rss_delta_mib']:>13.0f}")
+              f"{_fmt(npf):>12} {_fmt(nbv):>12} {r['peak_rss_delta_mib']:>13.0f}")
+        if r.get("numba_paired_ratios"):
+            pairs = ", ".join(f"{v:.2f}" for v in r["numba_paired_ratios"])
+            print(f"  {'':>8} JAX / numba in paired rounds: {pairs} "
+                  f"(median {r['numba_median_ratio']:.2f})")
     sc = rec["baselines"]["scipy_per_episode"]
     print(f"  scipy per episode: {_fmt(sc, 1)} episodes/s; ratios: {_ratios(rec, 1)}")
 
@@ -181,6 +186,10 @@ def print_mtable_record(rec: dict) -> None:
         npb = (r.get("numpy_bitset") or {}).get("episodes_per_s")
         print(f"  {r['batch']:>8} {r['episodes_per_run']:>9} {_fmt(r['episodes_per_s']):>12} "
               f"{r['compile_seconds']:>9.1f} {_fmt(npb):>12} {r['peak_rss_delta_mib']:>13.0f}")
+        if r.get("paired_ratios"):
+            pairs = ", ".join(f"{v:.2f}" for v in r["paired_ratios"])
+            print(f"  {'':>8} JAX / NumPy in paired rounds: {pairs} (median "
+                  f"{r['median_ratio']:.2f})")
     print("  ratios: " + (_ratios(rec) or "-"))
 
 

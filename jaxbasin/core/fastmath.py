@@ -39,6 +39,12 @@ _TWO_OVER_PI = 0.6366197723675814
 _S1, _S2, _S3 = -1.6666654611e-1, 8.3321608736e-3, -1.9515295891e-4
 _C1, _C2, _C3 = 4.166664568298827e-2, -1.388731625493765e-3, 2.443315711809948e-5
 
+#: The constants of the computation, for the same sin/cos written outside JAX (the numba
+#: twin, ``jaxbasin.baselines.numba_q.numba_sincos``): 2/π, π/2 in three parts, the sine's
+#: and the cosine's polynomial coefficients.
+CONSTANTS = {"two_over_pi": _TWO_OVER_PI, "pio2": (_PIO2_1, _PIO2_2, _PIO2_3),
+             "sin": (_S1, _S2, _S3), "cos": (_C1, _C2, _C3)}
+
 
 def _reduce(x):
     k = jnp.round(x * jnp.float32(_TWO_OVER_PI))

@@ -12,7 +12,11 @@ grid, reward rule), the plan's baselines (``jaxbasin.baselines`` with the system
   finished episodes dropped from the arrays (``numpy_vectorized_full_horizon``: the same
   without dropping, i.e. the work the vmapped engine does);
 - ``scipy_per_episode`` (the plan's ``scipy``): one episode at a time, ``solve_ivp`` per
-  decision (the thesis's way).
+  decision (the thesis's way);
+- ``numba`` (the plan's ``numba``, where numba is installed): the engine's own algorithm
+  (slots, counter hashes, the same decision and update) compiled by numba, parallel over
+  tiles of slots (``jaxbasin.baselines.numba_q``): the fastest non-JAX learner we could
+  write; compiled in a warm-up run before the timed runs.
 
 A plan with a ``runner`` measures itself instead (e.g. the multi-surface ball's M-table
 learner, ``jaxbasin/systems/multi_surface_ball/bench.py``); ``decision_record`` is the
@@ -27,7 +31,8 @@ Figures reported per batch:
   engine integrates per second (idle slots at the end of a run included);
 - ``paired_ratios``: JAX run r over NumPy run r, each NumPy run made right after its JAX run
   (the NumPy runs are interleaved with the JAX ones, so a change of machine load hits both
-  sides of a pair alike);
+  sides of a pair alike); ``numba_paired_ratios``: the same for the numba runs (JAX run r,
+  NumPy run r, numba run r, then run r + 1) and ``numba_median_ratio`` their median;
 - ``peak_rss_delta_mib``: growth of the process's peak resident set size (``ru_maxrss``)
   during that batch's measurement (the interleaved NumPy runs included). It is a high-water
   mark: it grows only if this batch needs more memory than anything before it in the
@@ -55,7 +60,7 @@ import sys
 import jax
 import numpy as np
 
-from jaxbasin.baselines import scipy_episodes
+from jaxbasin.baselines import numba_q, scipy_episodes
 from jaxbasin.core.machine import machine
 from jaxbasin.learn.qlearning import learn
 from jaxbasin.problems import registry
@@ -236,6 +241,18 @@ def _recorder(run, setup, episodes: int, seed: int, out: list):
     return lambda r: out.append(run(setup, episodes, seed=seed + r))
 
 
+def _in_turn(*calls):
+    """``r -> call(r)`` for each of ``calls`` (None skipped), in order."""
+    calls = [c for c in calls if c is not None]
+    if not calls:
+        return None
+
+    def run(r):
+        for c in calls:
+            c(r)
+    return run
+
+
 def check_devices(devices: int) -> None:
     """Refuse a device count this process cannot run (before any measurement)."""
     if not isinstance(devices, int) or devices < 1:
@@ -299,8 +316,14 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
             raise ValueError(f"batch {b} must be divisible by devices ({devices})")
         n_np = max(1, -(-episodes // b)) * b  # the JAX runs' episodes (whole batches)
         np_runs = []  # NumPy run r right after JAX run r: under the same machine load
-        between = (_recorder(plan.numpy, setup, n_np, seed, np_runs)
-                   if baselines and plan.numpy is not None else None)
+        nb_runs = []  # then numba run r
+        with_numba = baselines and plan.numba is not None and numba_q.have_numba()
+        if with_numba:  # compile (and warm) before the timed rounds
+            plan.numba(setup, min(n_np, b), seed=seed)
+        between = _in_turn(
+            _recorder(plan.numpy, setup, n_np, seed, np_runs)
+            if baselines and plan.numpy is not None else None,
+            _recorder(plan.numba, setup, n_np, seed, nb_runs) if with_numba else None)
         rec = measure_jax(setup, episodes, repeats, seed, devices, between)
         if baselines:
             rec["numpy_vectorized"] = measure_numpy(plan.numpy, setup, n_np, repeats, True,
@@ -308,6 +331,14 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
             if np_runs:
                 rec["paired_ratios"] = [j / n["episodes_per_s"] for j, n in
                                         zip(rec["runs_episodes_per_s"], np_runs, strict=True)]
+            if nb_runs:
+                rec["numba"] = {k: v for k, v in measure_numpy(
+                    plan.numba, setup, n_np, repeats, seed=seed, runs=nb_runs).items()
+                    if k != "compact"}
+                rec["numba_paired_ratios"] = [
+                    j / n["episodes_per_s"]
+                    for j, n in zip(rec["runs_episodes_per_s"], nb_runs, strict=True)]
+                rec["numba_median_ratio"] = statistics.median(rec["numba_paired_ratios"])
             if full_horizon_baseline:
                 rec["numpy_vectorized_full_horizon"] = measure_numpy(plan.numpy, setup, n_np,
                                                                      1, False, seed)
@@ -318,8 +349,10 @@ def bench_system(name: str, batches=None, devices: int = 1, repeats: int = 3, *,
         n_scipy = plan.scipy_episodes if scipy_episodes is None else scipy_episodes
         scipy = measure_scipy(plan.scipy, setup, n_scipy, seed)
     np_best = best.get("numpy_vectorized")
+    nb_best = best.get("numba")
     base = {"scipy_per_episode": scipy and scipy["episodes_per_s"],
-            "numpy_vectorized": np_best and np_best["episodes_per_s"]}
+            "numpy_vectorized": np_best and np_best["episodes_per_s"],
+            "numba": nb_best and nb_best["episodes_per_s"]}
     ratios = {f"jax/{k}": best["episodes_per_s"] / v for k, v in base.items() if v}
     system = setup.task.system
     slope = getattr(system, "slope", None)

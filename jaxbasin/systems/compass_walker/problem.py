@@ -28,6 +28,7 @@ from .grid import (
     THESIS_WALKER_HALF_WIDTHS,
     thesis_walker_grid,
 )
+from .numba_twin import numba_baseline
 from .numpy_twin import numpy_baseline
 from .reference import (
     walker_actuated_bound,
@@ -176,7 +177,7 @@ PROBLEM = register(Problem(
                     setup=_sweep_setup, grids=(12, 24, 36, 48), episodes_per_cell=1000),
     bench=BenchPlan(_bench_setup, batches=(65536,), episodes=1 << 21, numpy=numpy_baseline,
                     scipy=scipy_baseline, scipy_episodes=200, options=BENCH_OPTIONS,
-                    default=True),
+                    default=True, numba=numba_baseline),
     footprint=_footprint,
     extras=pd_extra,
     labels=LABELS,

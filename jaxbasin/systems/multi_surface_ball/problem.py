@@ -53,5 +53,6 @@ PROBLEM = register(Problem(
     description="ball over 3 switchable surfaces, shifts at apexes (§6.2.2; jaxbasin connect)",
     system=MultiSurfaceBall,
     engine="m",
-    bench=BenchPlan(runner=_bench, batches=(4096,), episodes=16384, options=(FLIGHT_OPTION,)),
+    bench=BenchPlan(runner=_bench, batches=(4096,), episodes=1 << 21,
+                    options=(FLIGHT_OPTION,)),
 ))
