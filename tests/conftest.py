@@ -61,6 +61,8 @@ SLOW = (
     "tests/test_bench_walkers.py::test_numpy_twin_equals_the_jax_stepper",
     "tests/test_compass_contact.py::test_energy_conserved_in_stance_and_in_flight",
     "tests/test_compass_contact.py::test_vmap_over_thousands_equals_the_per_instance_loop",
+    "tests/test_compass_contact.py::test_located_strike_makes_the_step_map_continuous",
+    "tests/test_balance.py::test_walker_configuration_is_read_from_impulses",
     "tests/test_systems.py::test_vmap_over_10k_states_equals_the_per_state_loop",
     "tests/test_multi_surface.py::test_learned_cycle_heights_match_analytic",
     "tests/test_multi_surface.py::test_issue_cases_with_the_integrator",

@@ -11,6 +11,7 @@
     jaxbasin basin --from DIR        optimistic and pessimistic basins of a stored table
     jaxbasin connect SYSTEM          check a sequence of subtasks with M-tables (§6.2)
     jaxbasin balance SYSTEM          balance as contact modes: subtasks, queries, evidence
+    jaxbasin viability SYSTEM        viability kernel of a one-step map on a grid (vibly's)
     jaxbasin reproduce [SYSTEM ...]  every thesis experiment, one report
 
 Each command offers the systems whose ``Problem`` has its plan (``jaxbasin systems`` prints
@@ -38,6 +39,7 @@ from jaxbasin.cli.simulate import add_simulate_parser
 from jaxbasin.cli.sweep import add_sweep_parser
 from jaxbasin.cli.systems import add_systems_parser
 from jaxbasin.cli.transitions import add_transitions_parser
+from jaxbasin.cli.viability import add_viability_parser
 from jaxbasin.problems import registry
 
 
@@ -75,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_reproduce_parser(sub)
     add_simulate_parser(sub)
     add_gait_parser(sub)
+    add_viability_parser(sub)
     return parser
 
 
@@ -88,7 +91,7 @@ def use_host_devices(n: int) -> None:
 
 
 #: Commands of the form ``jaxbasin COMMAND SYSTEM``, built from the plans (``cli.plans``).
-PLAN_SUBCOMMANDS = ("simulate", "gait", "transitions", "connect", "balance")
+PLAN_SUBCOMMANDS = ("simulate", "gait", "transitions", "connect", "balance", "viability")
 
 
 def problem_files_in(argv: list[str]) -> str | None:

@@ -25,7 +25,7 @@ ENGINES = ("q", "m", "simulate")
 #: The plans a problem may declare, by the command that uses them (``jaxbasin systems``
 #: prints this table); ``learn`` is the problem's ``setup``.
 PLAN_COMMANDS = ("learn", "sweep", "bench", "simulate", "gait", "transitions", "connect",
-                 "balance", "reproduce")
+                 "balance", "viability", "reproduce")
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,9 @@ class BenchPlan:
     ``NumpyTwin``) and scipy(setup, episodes, seed=) (one episode at a time:
     ``jaxbasin.baselines.scipy_episodes`` with its ``ScipyTwin``), each returning a dict
     with ``episodes_per_s``, ``episodes``, ``seconds``, ``batch``, ``decisions``;
+    numba(setup, episodes, seed=): the engine's algorithm compiled by numba
+    (``jaxbasin.baselines.numba_q`` with the system's ``NumbaTwin``; run only where numba
+    is installed), same dict;
     scipy_episodes: episodes of the scipy baseline; runner(batches, devices, repeats,
     name=, episodes=, baselines=, horizon=, seed=, **options) -> record (``name``: the
     problem's, for the record and its messages): a benchmark of its own
@@ -99,6 +102,7 @@ class BenchPlan:
     options: tuple[Option | str, ...] = ()
     runner: Callable | None = None
     default: bool = False
+    numba: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -129,6 +133,8 @@ class Problem:
       simulate, gait, transitions, connect: ``CommandPlan`` of that command (None: the
         command does not offer the system).
       balance: ``jaxbasin.problems.balance.BalancePlan`` (contact-mode subtasks, §6.3).
+      viability: ``jaxbasin.problems.viability.ViabilityPlan`` (viability kernels of a
+        one-step map on a grid, as vibly computes them; docs/viability.md).
       reproductions: ``jaxbasin.problems.reproduce.Reproduction`` entries of
         ``jaxbasin reproduce`` (run in the problems' order, then in the order given).
       order: where ``jaxbasin systems`` and every list of systems puts the problem
@@ -156,6 +162,7 @@ class Problem:
     transitions: CommandPlan | None = None
     connect: CommandPlan | None = None
     balance: Any = None
+    viability: CommandPlan | None = None
     reproductions: tuple = ()
     order: int = 1000
 

@@ -3,7 +3,8 @@
 at exact points (their first decision simulated once, ``point_keys``), the controller
 behind a basin and M-tables by backward reachability without simulating again (``reach``);
 tables on disk (``io``); the registered problems' tables and the witnessed basin
-(``problems``). docs/transitions.md."""
+(``problems``); viability kernels of grid maps as vibly computes them, and of cell tables
+(``viability``, docs/viability.md). docs/transitions.md."""
 
 from jaxbasin.transitions.reach import (
     Basins,
@@ -23,7 +24,18 @@ from jaxbasin.transitions.table import (
     point_keys,
     qtable_nbytes,
 )
+from jaxbasin.transitions.viability import (
+    Conventions,
+    GridMap,
+    ViabilityKernel,
+    cell_table,
+    grid_map,
+    viability_kernel,
+    viable_cells,
+)
 
-__all__ = ["Basins", "Goal", "GridCells", "TransitionTable", "backward_reach", "basins",
-           "bitset_nbytes", "bitset_rows", "build_table", "mtable_fixed_point",
-           "point_basins", "point_keys", "qtable_nbytes", "reach_policy"]
+__all__ = ["Basins", "Conventions", "Goal", "GridCells", "GridMap", "TransitionTable",
+           "ViabilityKernel", "backward_reach", "basins", "bitset_nbytes", "bitset_rows",
+           "build_table", "cell_table", "grid_map", "mtable_fixed_point", "point_basins",
+           "point_keys", "qtable_nbytes", "reach_policy", "viability_kernel",
+           "viable_cells"]
