@@ -18,9 +18,12 @@ nav:
   - Multi-surface ball: multi_surface_ball.md
   - Time-stepping: timestepping.md
   - Transition tables: transitions.md
+  - Tasks on a cluster: cluster.md
   - Three-contact compass walker: compass_contact.md
   - Multilink walkers: multilink.md
   - Balance as contact modes: balance.md
+  - Viability kernels (vibly): viability.md
+  - RL environments and deep RL: envs.md
   - API reference:
       - api/index.md
       - Core: api/core.md

@@ -126,3 +126,54 @@ def test_readme_quotes_its_walker_time_once():
                  "README.md")
     assert intro[1] == row[1]
     assert "1.6 million episodes/s" not in text
+
+
+def _bench(name: str) -> dict:
+    record = load(name)
+    return (record[0] if isinstance(record, list) else record)
+
+
+def test_engine_speed_quotes_are_the_bench_files():
+    """The README's introduction and RESULTS's quiet-machine table (issue 26) quote
+    ``jaxbasin bench compass-walker --scipy-episodes 20 --json`` and ``jaxbasin bench
+    multi-surface-ball --json`` (``bench_compass_walker.json``,
+    ``bench_multi_surface_ball.json``): the rates, the paired ratios and their medians."""
+    walker = _bench("bench_compass_walker.json")
+    row = walker["per_batch"][0]
+    readme = page("README.md")
+    m = quoted(readme, r"the engine ran ([\d.]+) M episodes/s: ([\d,]+)× a per-episode scipy "
+                       r"loop and ([\d.]+)× a hand-vectorized NumPy learner, but only ([\d.]+)× "
+                       r"a numba twin", "README.md")
+    same(m[1], walker["episodes_per_s"] / 1e6, "README.md (engine rate)")
+    scipy = walker["ratios"]["jax/scipy_per_episode"]
+    assert m[2] == f"{round(scipy, -3):,.0f}", (m[2], scipy)
+    same(m[3], walker["ratios"]["jax/numpy_vectorized"], "README.md (NumPy ratio)")
+    same(m[4], row["numba_median_ratio"], "README.md (numba ratio)")
+    results = page("benchmarks/RESULTS.md")
+    m = quoted(results, r"\| ([\d.]+) M episodes/s \| numba twin ([\d.]+) M \| ([\d.]+) / "
+                        r"([\d.]+) / ([\d.]+) \| \*\*([\d.]+)×\*\* \|", "RESULTS.md")
+    same(m[1], walker["episodes_per_s"] / 1e6, "RESULTS.md (engine rate)")
+    same(m[2], row["numba"]["episodes_per_s"] / 1e6, "RESULTS.md (numba rate)")
+    for quote, ratio in zip(m.groups()[2:5], row["numba_paired_ratios"], strict=True):
+        same(quote, ratio, "RESULTS.md (JAX / numba pair)")
+    same(m[6], row["numba_median_ratio"], "RESULTS.md (JAX / numba median)")
+    assert sorted(row["numba_paired_ratios"])[1] == row["numba_median_ratio"]
+    m = quoted(results, r"NumPy compacting ([\d.]+) M \| ([\d.]+) / ([\d.]+) / ([\d.]+) \| "
+                        r"\*\*([\d.]+)×\*\*", "RESULTS.md")
+    same(m[1], row["numpy_vectorized"]["episodes_per_s"] / 1e6, "RESULTS.md (NumPy rate)")
+    for quote, ratio in zip(m.groups()[1:4], row["paired_ratios"], strict=True):
+        same(quote, ratio, "RESULTS.md (JAX / NumPy pair)")
+    ball = _bench("bench_multi_surface_ball.json")
+    brow = ball["per_batch"][0]
+    m = quoted(results, r"\| ([\d.]+) M episodes/s \(([\d.]+)–([\d.]+) s per run\) \| NumPy "
+                        r"bitset ([\d.]+) M \(([\d.]+)–([\d.]+) s per run\) \| ([\d.]+) / "
+                        r"([\d.]+) / ([\d.]+) \| \*\*([\d.]+)×\*\*", "RESULTS.md")
+    same(m[1], ball["episodes_per_s"] / 1e6, "RESULTS.md (M engine rate)")
+    same(m[2], min(brow["runs_seconds"]), "RESULTS.md (M engine shortest run)")
+    same(m[3], max(brow["runs_seconds"]), "RESULTS.md (M engine longest run)")
+    same(m[4], ball["baselines"]["numpy_bitset"] / 1e6, "RESULTS.md (bitset rate)")
+    same(m[5], min(brow["numpy_bitset"]["runs_seconds"]), "RESULTS.md (bitset shortest)")
+    same(m[6], max(brow["numpy_bitset"]["runs_seconds"]), "RESULTS.md (bitset longest)")
+    for quote, ratio in zip(m.groups()[6:9], brow["paired_ratios"], strict=True):
+        same(quote, ratio, "RESULTS.md (M engine pair)")
+    same(m[10], brow["median_ratio"], "RESULTS.md (M engine median)")
