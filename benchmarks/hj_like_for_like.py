@@ -87,19 +87,8 @@ def hj_worker(args) -> dict:
     import jax
     import jax.numpy as jnp
 
-    class Cubic(hj.ControlAndDisturbanceAffineDynamics):
-        def __init__(self):
-            super().__init__("max", "min", hj.sets.Box(jnp.array([-UMAX]), jnp.array([UMAX])),
-                             hj.sets.Box(jnp.zeros(1), jnp.zeros(1)))
-
-        def open_loop_dynamics(self, s, t):
-            return jnp.array([-s[0] ** 3 + A * A * s[0], -s[1]])
-
-        def control_jacobian(self, s, t):
-            return jnp.array([[1.0], [0.0]])
-
-        def disturbance_jacobian(self, s, t):
-            return jnp.zeros((2, 1))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from transitions_hj import Cubic  # the same hj model as run H (needs hj_reachability)
 
     n = args.n
     h = 2 * HALF / n
