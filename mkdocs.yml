@@ -27,6 +27,7 @@ nav:
   - API reference:
       - api/index.md
       - Core: api/core.md
+      - Cluster: api/cluster.md
       - Mechanics: api/mechanics.md
       - Simulate: api/simulate.md
       - Decision tasks: api/tasks.md
@@ -37,6 +38,7 @@ nav:
       - Balance: api/balance.md
       - Plots: api/plots.md
       - Problems: api/problems.md
+      - Environments: api/envs.md
       - Systems: api/systems.md
       - Command line: api/cli.md
 validation:
