@@ -40,8 +40,8 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
                    help="run only the experiments of these systems (default: all; --list "
                         "names each experiment's system)")
     p.add_argument("--quick", action="store_true",
-                   help="smaller sizes (each experiment's report says which): about 7 "
-                        "minutes on 2 cores (README, 'Time, measured'); default: the "
+                   help="smaller sizes (each experiment's report says which): under 2 "
+                        "minutes on 2 quiet cores (README, 'Time, measured'); default: the "
                         "thesis's sizes")
     p.add_argument("--only", metavar="KEY[,KEY]",
                    help="run only these experiments (--list names them)")
