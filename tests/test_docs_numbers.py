@@ -6,7 +6,15 @@ test (not edited by hand):
 
 - ``reproduce_quick.json``: ``jaxbasin reproduce --quick`` (its ``reproduce.json``);
 - ``sweep_cubic.json``: ``jaxbasin sweep cubic --json`` (the default sweep, which is also
-  the ``sweep-cubic`` entry of a full ``jaxbasin reproduce``).
+  the ``sweep-cubic`` entry of a full ``jaxbasin reproduce``);
+- ``bench_compass_walker.json``, ``bench_multi_surface_ball.json``: ``jaxbasin bench
+  compass-walker --scipy-episodes 20 --json`` and ``jaxbasin bench multi-surface-ball
+  --json`` (the engines against their NumPy and numba twins, issue 26);
+- ``vibly_bench.json``: ``python benchmarks/vibly.py --systems slip,hovership --rounds 2``;
+- ``benchmarks/deep_rl.json``: ``python benchmarks/deep_rl.py --seeds 3``.
+
+The push-recovery and hj_reachability tables are checked the same way in
+``tests/test_push_recovery.py`` and ``tests/test_hj_like_for_like.py``.
 
 Each quoted number is read from the markdown with a regular expression and compared with the
 file's value rounded to the digits quoted. Rerunning a command and committing its new file
@@ -177,3 +185,47 @@ def test_engine_speed_quotes_are_the_bench_files():
     for quote, ratio in zip(m.groups()[6:9], brow["paired_ratios"], strict=True):
         same(quote, ratio, "RESULTS.md (M engine pair)")
     same(m[10], brow["median_ratio"], "RESULTS.md (M engine median)")
+
+
+def test_vibly_table_is_the_bench_file():
+    """RESULTS's "Viability kernels against vibly" table quotes ``python benchmarks/vibly.py
+    --systems slip,hovership --rounds 2`` (``vibly_bench.json``): pairs, vibly's and our
+    rates (wall and per CPU second), the two ratios, per system; the run's kernels agreed."""
+    record = load("vibly_bench.json")
+    results = page("benchmarks/RESULTS.md")
+    for name in ("slip", "hovership"):
+        r = record["systems"][name]
+        label = "SLIP" if name == "slip" else "hovership"
+        m = quoted(results, rf"\| {label} \| ([\d,]+) \| ([\d.,]+) \(([\d.]+) s\) \| "
+                            r"([\d.,]+)[^|]*\| ([\d,]+) \(([\d,]+)\) \| ([\d,]+) \| "
+                            r"\*\*([\d,]+)×\*\* \| \*\*([\d,]+)×\*\* \|", "RESULTS.md")
+        where = f"RESULTS.md (vibly table, {label})"
+        assert int(m[1].replace(",", "")) == r["vibly"]["pairs"] == r["ours"]["pairs"], where
+        same(m[2].replace(",", ""), r["vibly"]["transitions_per_s"], where)
+        same(m[3], r["vibly"]["compute_Q_map_s"], where)
+        same(m[4].replace(",", ""), r["vibly"]["transitions_per_cpu_s"], where)
+        rates = sorted(x["transitions_per_s"] for x in r["ours"]["rounds"])
+        same(m[5].replace(",", ""), r["ours"]["transitions_per_s"], where)
+        assert r["ours"]["transitions_per_s"] == rates[-1], where  # the best round
+        same(m[6].replace(",", ""), rates[0], where)
+        same(m[7].replace(",", ""), r["ours"]["transitions_per_cpu_s"], where)
+        same(m[8].replace(",", ""), r["ratio"], where)
+        same(m[9].replace(",", ""), r["ratio_cpu"], where)
+        assert r["comparison"]["kernel_equal"], where
+
+
+def test_deep_rl_table_is_the_results_file():
+    """RESULTS's "Deep RL against the tabular basins" final-basin table quotes
+    ``python benchmarks/deep_rl.py --seeds 3`` (``benchmarks/deep_rl.json``): per learner the
+    policy rule's mean ± sd and min–max, and the any rule's mean ± sd over the seeds."""
+    record = json.loads((ROOT / "benchmarks" / "deep_rl.json").read_text())["summary"]
+    results = page("benchmarks/RESULTS.md")
+    for key, label in (("tabular", r"tabular \(Q engine\)"), ("ppo", "PPO"), ("dqn", "DQN")):
+        m = quoted(results, rf"\| {label} \| [\d,]+ \| [\d.]+ ± [\d.]+ \| (?:\*\*)?([\d.]+) ± "
+                            r"([\d.]+)(?:\*\*)? \| ([\d.]+)–([\d.]+) \| ([\d.]+) ± ([\d.]+) \|",
+                   "RESULTS.md")
+        where = f"RESULTS.md (deep RL, {key})"
+        p, a = record[key]["final_policy"], record[key]["final_any"]
+        for quote, value in zip(m.groups(), (p["mean"], p["std"], p["min"], p["max"],
+                                             a["mean"], a["std"]), strict=True):
+            same(quote, value, where)
