@@ -18,10 +18,10 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
-from jaxbasin.envs.networks import mlp_apply, mlp_init
+from jaxbasin.envs.environment import check_count
+from jaxbasin.envs.networks import discrete_sizes, mlp_apply, mlp_argmax, mlp_init
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,7 @@ class DQNConfig:
 
     def __post_init__(self):
         for name in ("num_envs", "buffer", "batch", "eps_iterations", "target_every"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+            check_count(name, getattr(self, name))
         if self.buffer < self.num_envs:
             raise ValueError(f"buffer ({self.buffer}) must hold at least num_envs "
                              f"({self.num_envs}) transitions")
@@ -80,15 +78,12 @@ class DQN:
 
     def __init__(self, env, env_params, config: DQNConfig = DQNConfig()):
         self.env, self.env_params, self.cfg = env, env_params, config
-        self.n_actions = int(env.action_space(env_params).n)
-        self.n_obs = int(np.prod(env.observation_space(env_params).shape))
+        self.n_obs, self.n_actions = discrete_sizes(env, env_params)
         self.tx = optax.adam(config.lr)
         self._train = jax.jit(self._train_impl, static_argnums=(1,))
 
-    @staticmethod
-    def greedy(q, obs) -> jax.Array:
-        """The greedy action argmax_a Q(obs, a) -> () int32."""
-        return jnp.argmax(mlp_apply(q, obs)).astype(jnp.int32)
+    #: The greedy action argmax_a Q(obs, a) -> () int32, ``greedy(state.q, obs)``.
+    greedy = staticmethod(mlp_argmax)
 
     def init(self, key) -> DQNState:
         cfg = self.cfg
@@ -106,8 +101,7 @@ class DQN:
     def train(self, state: DQNState, iterations: int):
         """``iterations`` DQN iterations from ``state``; returns (state, metrics): per
         iteration the mean reward, episodes finished and goals reached."""
-        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-            raise ValueError(f"iterations must be an integer >= 1, got {iterations!r}")
+        check_count("iterations", iterations)
         return self._train(state, iterations)
 
     def _train_impl(self, state: DQNState, iterations: int):

@@ -46,6 +46,14 @@ from gymnax.environments import environment, spaces
 
 from jaxbasin.core.system import GOAL, RUNNING
 
+
+def check_count(name: str, value) -> None:
+    """ValueError naming ``name`` unless ``value`` is a Python int >= 1 (not a bool): the
+    counts of the environments and agents (horizon, num_envs, updates, ...)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
 #: The reward schemes (module docstring).
 REWARDS = ("goal", "shaped")
 
@@ -127,8 +135,7 @@ class TaskEnv(environment.Environment[EnvState, EnvParams]):
     def __init__(self, task, horizon: int, name: str = "task", continuous: bool = False,
                  reward: str = "goal"):
         super().__init__()
-        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+        check_count("horizon", horizon)
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
         if not dataclasses.is_dataclass(task) or not hasattr(task, "system"):

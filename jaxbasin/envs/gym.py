@@ -29,7 +29,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from jaxbasin.envs.environment import batch_reset, batch_step
+from jaxbasin.envs.environment import batch_reset, batch_step, check_count
 from jaxbasin.envs.make import make, names
 
 #: The namespace of the registered ids.
@@ -102,8 +102,7 @@ class GymnasiumVectorEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, name: str, num_envs: int = 1, render_mode=None, **options):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        check_count("num_envs", num_envs)
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
         self.env, self.params = make(name, **options)

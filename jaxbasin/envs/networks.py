@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def mlp_init(key, sizes: tuple[int, ...], last_scale: float = 1.0) -> list:
@@ -21,6 +22,19 @@ def mlp_init(key, sizes: tuple[int, ...], last_scale: float = 1.0) -> list:
         w = jax.nn.initializers.orthogonal(gain)(k, (n_in, n_out), jnp.float32)
         layers.append((w, jnp.zeros((n_out,), jnp.float32)))
     return layers
+
+
+def discrete_sizes(env, env_params) -> tuple[int, int]:
+    """(observation size, number of actions) of a gymnax ``env`` with a ``Discrete`` action
+    space: the input and output widths of the agents' networks."""
+    return (int(np.prod(env.observation_space(env_params).shape)),
+            int(env.action_space(env_params).n))
+
+
+def mlp_argmax(layers: list, obs) -> jax.Array:
+    """The index of the MLP's largest output at ``obs`` (n_in,) -> () int32: the greedy
+    action of a Q network, the most probable one of a policy's logits."""
+    return jnp.argmax(mlp_apply(layers, obs)).astype(jnp.int32)
 
 
 def mlp_apply(layers: list, x) -> jax.Array:

@@ -22,10 +22,10 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
-from jaxbasin.envs.networks import mlp_apply, mlp_init
+from jaxbasin.envs.environment import check_count
+from jaxbasin.envs.networks import discrete_sizes, mlp_apply, mlp_argmax, mlp_init
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,7 @@ class PPOConfig:
 
     def __post_init__(self):
         for name in ("num_envs", "num_steps", "epochs", "minibatches"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+            check_count(name, getattr(self, name))
         if (self.num_envs * self.num_steps) % self.minibatches:
             raise ValueError(f"minibatches ({self.minibatches}) must divide num_envs × "
                              f"num_steps ({self.num_envs * self.num_steps})")
@@ -84,8 +82,7 @@ class PPO:
 
     def __init__(self, env, env_params, config: PPOConfig = PPOConfig()):
         self.env, self.env_params, self.cfg = env, env_params, config
-        self.n_actions = int(env.action_space(env_params).n)
-        self.n_obs = int(np.prod(env.observation_space(env_params).shape))
+        self.n_obs, self.n_actions = discrete_sizes(env, env_params)
         cfg = config
         if cfg.total_updates:
             frac = lambda count: 1.0 - jnp.minimum(  # noqa: E731
@@ -97,10 +94,9 @@ class PPO:
                               optax.adam(lr, eps=1e-5))
         self._train = jax.jit(self._train_impl, static_argnums=(1,))
 
-    @staticmethod
-    def greedy(actor, obs) -> jax.Array:
-        """The policy's most probable action at ``obs`` (n,) -> () int32."""
-        return jnp.argmax(mlp_apply(actor, obs)).astype(jnp.int32)
+    #: The policy's most probable action at ``obs`` (n,) -> () int32,
+    #: ``greedy(state.actor, obs)``.
+    greedy = staticmethod(mlp_argmax)
 
     def init(self, key) -> PPOState:
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
@@ -115,8 +111,7 @@ class PPO:
     def train(self, state: PPOState, updates: int):
         """``updates`` PPO updates from ``state``; returns (state, metrics): per update the
         mean reward per step, episodes finished and episodes that reached the goal."""
-        if isinstance(updates, bool) or not isinstance(updates, int) or updates < 1:
-            raise ValueError(f"updates must be an integer >= 1, got {updates!r}")
+        check_count("updates", updates)
         return self._train(state, updates)
 
     def _train_impl(self, state: PPOState, updates: int):

@@ -242,6 +242,18 @@ def frozen_checks(comparison: dict, label: str) -> list:
                      comparison["failure_agreement"], 0.999)]
 
 
+def frozen_comparison(run: ViabilityRun, name: str, label: str = "vs vibly"):
+    """``run``'s arrays against the frozen result ``name`` (``load_frozen``), for a
+    ``jaxbasin reproduce`` entry: (checks, comparison, record, no_reference) —
+    ``frozen_checks`` of ``compare_kernels`` and the file's record, or, where the file is not
+    there (an installed copy), ``([], None, None, a sentence saying so)``."""
+    frozen = load_frozen(name)
+    if frozen is None:
+        return [], None, None, f"docs/results/{name}.npz is not there (an installed copy)"
+    comparison = compare_kernels(run.arrays, frozen[0])
+    return frozen_checks(comparison, label), comparison, frozen[1], None
+
+
 __all__ = ["BIN_RULES", "OUTSIDE_RULES", "RESULTS_DIR", "ViabilityPlan", "ViabilityRun",
-           "compare_kernels", "frozen_checks", "load_frozen", "run_viability",
-           "viability_plan", "write_viability"]
+           "compare_kernels", "frozen_checks", "frozen_comparison", "load_frozen",
+           "run_viability", "viability_plan", "write_viability"]

@@ -16,12 +16,7 @@ def _vibly_hovership(quick: bool, out: Path) -> Outcome:
     """The kernel of ``jaxbasin viability hovership`` against vibly's frozen output and the
     closed-form edge."""
     from jaxbasin.plots.viability import plot_viability
-    from jaxbasin.problems.viability import (
-        compare_kernels,
-        frozen_checks,
-        load_frozen,
-        run_viability,
-    )
+    from jaxbasin.problems.viability import frozen_comparison, run_viability
 
     from .dynamics import Hovership
 
@@ -35,13 +30,9 @@ def _vibly_hovership(quick: bool, out: Path) -> Outcome:
     numbers = {"kernel_states": run.summary["kernel_states"], "edge": edge,
                "transitions_per_s": run.summary["transitions_per_s"],
                "compile_s": run.summary["compile_s"]}
-    frozen = load_frozen("vibly_hovership")
-    no_reference = None
-    if frozen is None:
-        no_reference = "docs/results/vibly_hovership.npz is not there (an installed copy)"
-    else:
-        cmp = compare_kernels(run.arrays, frozen[0])
-        checks += frozen_checks(cmp, "vs vibly")
+    vibly_checks, cmp, _, no_reference = frozen_comparison(run, "vibly_hovership")
+    checks += vibly_checks
+    if cmp is not None:
         numbers["vs_vibly"] = cmp
     fig = save_png(plot_viability(run.arrays, ("height x", "thrust a"),
                                   title="hovership (vibly's demo grids): viable set, "

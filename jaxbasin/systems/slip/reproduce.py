@@ -13,28 +13,18 @@ from jaxbasin.problems.reproduce import Outcome, Reproduction, save_png
 def _vibly_slip(quick: bool, out: Path) -> Outcome:
     """The kernel of ``jaxbasin viability slip`` against vibly's frozen output."""
     from jaxbasin.plots.viability import plot_viability
-    from jaxbasin.problems.viability import (
-        compare_kernels,
-        frozen_checks,
-        load_frozen,
-        run_viability,
-    )
+    from jaxbasin.problems.viability import frozen_comparison, run_viability
 
     run = run_viability("slip")
     numbers = {"kernel_states": run.summary["kernel_states"],
                "viable_pairs": run.summary["viable_pairs"],
                "transitions_per_s": run.summary["transitions_per_s"],
                "compile_s": run.summary["compile_s"]}
-    frozen = load_frozen("vibly_slip")
-    checks, no_reference = [], None
-    if frozen is None:
-        no_reference = "docs/results/vibly_slip.npz is not there (an installed copy)"
-    else:
-        cmp = compare_kernels(run.arrays, frozen[0])
-        checks = frozen_checks(cmp, "vs vibly")
+    checks, cmp, record, no_reference = frozen_comparison(run, "vibly_slip")
+    if cmp is not None:
         numbers["vs_vibly"] = cmp
-        numbers["vibly_transitions_per_s"] = frozen[1].get("pairs", 0) / \
-            frozen[1].get("compute_Q_map_s", float("inf"))
+        numbers["vibly_transitions_per_s"] = record.get("pairs", 0) / \
+            record.get("compute_Q_map_s", float("inf"))
     fig = save_png(plot_viability(run.arrays, ("normalized apex height s",
                                                "angle of attack a (rad)"),
                                   title="SLIP (vibly's demo grids): viable set, kernel and "
