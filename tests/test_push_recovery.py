@@ -183,8 +183,9 @@ def test_basin_figure_shows_the_reference_and_both_read_outs():
 
 
 def test_quoted_numbers_are_the_results_files():
-    """docs/multilink.md and benchmarks/RESULTS.md quote ``docs/results/push_recovery.json``
-    (``benchmarks/push_recovery.py --stage report``) and ``push_recovery_recall.json``."""
+    """docs/multilink.md, benchmarks/RESULTS.md and the README's figure caption quote
+    ``docs/results/push_recovery.json`` (``benchmarks/push_recovery.py --stage report``) and
+    ``push_recovery_recall.json``."""
     import json
     import re
     from pathlib import Path
@@ -205,5 +206,10 @@ def test_quoted_numbers_are_the_results_files():
     assert f"| pushes recovered (reference) | {n_ref} / {rec['cells']} |" in results
     assert (f"| verified precision / recall / IoU | {rec['verified_precision']:.3f} / "
             f"{rec['verified_recall']:.3f} / {rec['verified_iou']:.3f} |") in results
+    readme = re.sub(r"\s+", " ", (root / "README.md").read_text())
+    assert (f"left the table-free reference ({n_ref} pushes recovered), middle max Q > eps "
+            f"(precision {rec['precision']:.2f}, recall {rec['recall']:.2f}), right the "
+            f"verified read-out with its witnesses re-checked (precision "
+            f"{rec['verified_precision']:.2f}, recall {rec['verified_recall']:.2f})") in readme
     found = sum(p["found"] for k, p in recall["parts"].items() if "ce_" in k)
     assert n_known == n_ref + found  # the cross-entropy parts found every new push
